@@ -1,0 +1,33 @@
+# teleopsim: the README's two commands, `make demo` and `make test`, work on a fresh machine.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+PIP    := $(VENV)/bin/pip
+OUT    ?= runs
+
+.PHONY: demo test lint bench clean
+
+$(VENV)/.core: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet -e .
+	touch $@
+
+$(VENV)/.test: pyproject.toml $(VENV)/.core
+	$(PIP) install --quiet -e '.[test]'
+	touch $@
+
+demo: $(VENV)/.core
+	$(VENV)/bin/teleopsim run paper-nftsmc-v1 --out $(OUT)/paper-nftsmc-v1
+	$(VENV)/bin/teleopsim run paper-anftsmc-v1 --out $(OUT)/paper-anftsmc-v1
+	@echo "Results, metrics and figures are in $(OUT)/paper-nftsmc-v1 and $(OUT)/paper-anftsmc-v1"
+
+test: $(VENV)/.test
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(PY) -m pytest
+
+bench: $(VENV)/.test
+	$(PY) benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) $(OUT) .pytest_cache

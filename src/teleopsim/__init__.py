@@ -1,0 +1,30 @@
+"""teleopsim: robust control of delayed master-slave manipulators, simulated fast.
+
+The public API::
+
+    from teleopsim import load_scenario, simulate
+    result = simulate(load_scenario("paper-anftsmc-v1"))
+    result.metrics, result.to_dataframe()
+"""
+
+from teleopsim._errors import ParameterError
+from teleopsim.sim import (
+    Scenario,
+    SimulationDiverged,
+    SimulationResult,
+    builtin_scenarios,
+    load_scenario,
+    simulate,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ParameterError",
+    "Scenario",
+    "SimulationDiverged",
+    "SimulationResult",
+    "builtin_scenarios",
+    "load_scenario",
+    "simulate",
+]

@@ -1,0 +1,83 @@
+"""The ideal channel as a Python object: interpolate a master history through a delay.
+
+The compiled simulator calls the same kernel (:func:`teleopsim.channels._kernels.
+delayed_reference`) at every stage; this wrapper exposes it for analysis and tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from teleopsim.channels import _kernels
+from teleopsim.channels.delays import DelayProfile
+from teleopsim.models.base import FloatArray
+
+__all__ = ["IdealChannel"]
+
+
+class IdealChannel:
+    """A delay line over the master's sampled history ``(t_k, q_k, q'_k, q''_k)`` (SPEC 4).
+
+    Parameters
+    ----------
+    delay : DelayProfile
+        The delay ``T(t)`` at the receiver.
+    times : array_like, shape (K,)
+        Sample times, non-decreasing, starting at 0 (s).
+    q, dq, ddq : array_like, shape (K, n)
+        Master position (rad), velocity (rad/s) and acceleration (rad/s^2) at the samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from teleopsim.channels import ConstantDelay
+    >>> t = np.linspace(0.0, 2.0, 201)
+    >>> ch = IdealChannel(ConstantDelay(value=0.5), t, np.sin(t)[:, None],
+    ...                   np.cos(t)[:, None], -np.sin(t)[:, None])
+    >>> q, dq, ddq = ch.reference(1.5)
+    >>> bool(abs(q[0] - np.sin(1.0)) < 1e-12)
+    True
+    """
+
+    def __init__(
+        self, delay: DelayProfile, times: ArrayLike, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
+    ) -> None:
+        self.delay = delay
+        self.times = np.ascontiguousarray(times, dtype=float)
+        self.q = np.ascontiguousarray(q, dtype=float)
+        self.dq = np.ascontiguousarray(dq, dtype=float)
+        self.ddq = np.ascontiguousarray(ddq, dtype=float)
+        if self.q.ndim != 2 or self.q.shape != self.dq.shape or self.q.shape != self.ddq.shape:
+            raise ValueError("q, dq, ddq: must all have shape (K, n)")
+        if self.times.shape != (self.q.shape[0],):
+            raise ValueError("times: must have one entry per sample")
+        if np.any(np.diff(self.times) < 0):
+            raise ValueError("times: must be non-decreasing")
+
+    def arrived(self, t: float) -> bool:
+        """Whether the first sample has reached the receiver by time ``t``."""
+        return bool(t - float(self.delay(t)) >= self.times[0])
+
+    def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(q_sd, q_sd', q_sd'')`` at receiver time ``t``, each shape (n,)."""
+        n = self.q.shape[1]
+        out = np.empty((5, n))
+        _kernels.delayed_reference(
+            self.delay.kernel_id,
+            self.delay.kernel_params(),
+            float(t),
+            self.arrived(t),
+            self.times,
+            self.q,
+            self.dq,
+            self.ddq,
+            len(self.times),
+            0,
+            out[0],
+            out[1],
+            out[2],
+            out[3],
+            out[4],
+        )
+        return out[0].copy(), out[1].copy(), out[2].copy()

@@ -1,0 +1,187 @@
+"""Command-line interface: a thin layer over the Python API.
+
+    teleopsim run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--format csv|netcdf|mat]
+    teleopsim scenarios
+    teleopsim validate FILE [--set KEY=VALUE ...]
+
+Exit codes: 0 success, 2 invalid input (one line naming the field, the requirement and the
+value), 3 a run that diverged (its partial results are still written), 1 anything else.
+``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from teleopsim._errors import ParameterError
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_INPUT = 2
+EXIT_DIVERGED = 3
+
+
+def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
+    from teleopsim.sim.scenario import parse_value
+
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ParameterError(
+                "--set", "must look like KEY=VALUE (e.g. slave.controller.K=3)", item
+            )
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _fmt(x: Any, spec: str = ".4g") -> str:
+    return "never" if x is None else format(x, spec)
+
+
+def _summary(res: Any) -> list[str]:
+    m = res.metrics
+    lines = []
+    for arm in ("master", "slave"):
+        tr = m[arm]["tracking"]
+        lines.append(
+            f"  {arm:6s} {m[arm]['controller']:8s} settling {_fmt(tr['settling_time'])} s, "
+            f"late RMS error {_fmt(tr['late']['rms'], '.3e')} rad, "
+            f"chattering {_fmt(m[arm]['chattering'], '.4g')} N m/s"
+        )
+    mm = m["mismatch"]["late"]
+    lines.append(f"  master-slave mismatch q_m - q_s: late RMS {_fmt(mm['rms'], '.3e')} rad")
+    return lines
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run one scenario and write its results."""
+    from teleopsim.io import write_json
+    from teleopsim.sim.scenario import load_scenario
+    from teleopsim.sim.simulate import simulate
+
+    sc = load_scenario(args.scenario, _parse_sets(args.set))
+    out = Path(args.out) if args.out else Path("runs") / sc.id
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    res = simulate(sc)
+    (out / "scenario.toml").write_text(sc.to_toml())
+    if args.format == "csv":
+        res.to_csv(out / "timeseries.csv")
+    elif args.format == "netcdf":
+        res.to_netcdf(out / "timeseries.nc")
+    else:
+        res.to_mat(out / "timeseries.mat")
+    write_json(out / "metrics.json", {**res.metrics, "wall_time_loop": res.wall_time})
+    figures: list[Path] = []
+    if not args.no_plots and len(res.t) > 1:
+        from teleopsim.plots import save_figures
+
+        figures = save_figures(res, out)
+    wall = time.perf_counter() - t0
+    if not args.quiet:
+        print(
+            f"{sc.id}: {res.status} ({res.t[-1]:g} s simulated in {res.wall_time:.3f} s, "
+            f"{wall:.2f} s with output)"
+        )
+        if res.ok:
+            print("\n".join(_summary(res)))
+        print(f"  wrote {out}/ (timeseries, metrics.json, scenario.toml, {len(figures)} figures)")
+    if not res.ok:
+        print(f"error: {sc.id}: {res.message}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    """List the built-in scenarios."""
+    from teleopsim.sim.scenario import builtin_scenarios, load_scenario
+
+    for sid in builtin_scenarios():
+        print(f"{sid:24s} {load_scenario(sid).description}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Check a scenario file without running it."""
+    from teleopsim.sim.scenario import load_scenario
+
+    sc = load_scenario(args.file, _parse_sets(args.set))
+    print(f"{args.file}: valid scenario {sc.id!r} ({sc.simulation.n_control} control periods)")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``teleopsim`` command."""
+    p = argparse.ArgumentParser(
+        prog="teleopsim",
+        description="Simulate robust controllers of delayed master-slave manipulators.",
+    )
+    p.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario and write its results")
+    r.add_argument("scenario", help="built-in scenario id or path to a TOML scenario file")
+    r.add_argument("--out", help="output directory (default runs/<scenario-id>/)")
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a parameter by its dotted key (repeatable)",
+    )
+    r.add_argument(
+        "--format",
+        choices=("csv", "netcdf", "mat"),
+        default="csv",
+        help="time-series file format (default csv)",
+    )
+    r.add_argument("--no-plots", action="store_true", help="do not write figures")
+    r.add_argument("--quiet", action="store_true", help="print nothing on success")
+    r.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios")
+    s.set_defaults(func=cmd_scenarios)
+
+    v = sub.add_parser("validate", help="check a scenario file")
+    v.add_argument("file", help="scenario file (or built-in id)")
+    v.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
+    v.set_defaults(func=cmd_validate)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``teleopsim`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ParameterError as err:
+        if args.debug:
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_INPUT
+    except ImportError as err:
+        if args.debug:
+            raise
+        print(
+            f"error: {err}; install the extra that provides it (pip install 'teleopsim[io]')",
+            file=sys.stderr,
+        )
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except Exception as err:  # one clear line; the traceback on --debug
+        if args.debug:
+            raise
+        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

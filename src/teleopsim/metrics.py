@@ -1,0 +1,113 @@
+"""Metrics of SPEC 8: error norms, settling time, control effort, chattering, adaptation drift.
+
+All functions take sampled signals ``(t, x)`` with ``x`` of shape (N, n) and return plain floats,
+so their results serialise to JSON. A settling time that is never reached is ``None``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "chattering",
+    "control_effort",
+    "drift_rate",
+    "error_metrics",
+    "settling_time",
+    "window_mask",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def _trapezoid(y: FloatArray, t: FloatArray) -> float:
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def window_mask(
+    t: FloatArray, start: float | None = None, end: float | None = None
+) -> NDArray[np.bool_]:
+    """Boolean mask of the samples with ``start <= t <= end`` (open ends if ``None``)."""
+    m = np.ones(t.shape, dtype=bool)
+    if start is not None:
+        m &= t >= start - 1e-12
+    if end is not None:
+        m &= t <= end + 1e-12
+    return m
+
+
+def settling_time(t: FloatArray, e: FloatArray, band: float) -> float | None:
+    """First time after which ``|e_j| <= band`` on every joint until the end of the record.
+
+    Returns ``None`` if the error is outside the band at the last sample.
+    """
+    inside = np.all(np.abs(e) <= band, axis=1)
+    if len(inside) == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(t[0]) if len(outside) == 0 else float(t[outside[-1] + 1])
+
+
+def error_metrics(t: FloatArray, e: FloatArray) -> dict[str, float]:
+    """RMS, maximum, IAE and ITAE of the Euclidean norm ``||e(t)||`` (rad, rad s, rad s^2).
+
+    Also the per-joint maximum ``max_abs_joint`` (rad) as a list.
+    """
+    if len(t) == 0:
+        nan = float("nan")
+        return {
+            "rms": nan,
+            "max": nan,
+            "iae": nan,
+            "itae": nan,
+            "max_abs_joint": [nan] * (e.shape[1] if e.ndim == 2 else 0),
+        }
+    norm = np.sqrt(np.sum(e * e, axis=1))
+    duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    rms = float(np.sqrt(_trapezoid(norm**2, t) / duration)) if duration > 0 else float(norm[0])
+    return {
+        "rms": rms,
+        "max": float(np.max(norm)),
+        "iae": _trapezoid(norm, t),
+        "itae": _trapezoid(t * norm, t),
+        "max_abs_joint": [float(v) for v in np.max(np.abs(e), axis=0)],
+    }
+
+
+def control_effort(t: FloatArray, u: FloatArray) -> float:
+    """``integral ||u||^2 dt`` (N^2 m^2 s)."""
+    return _trapezoid(np.sum(u * u, axis=1), t)
+
+
+def chattering(t: FloatArray, u: FloatArray) -> float:
+    """Total variation of ``u`` per second, summed over joints (N m/s).
+
+    Computed on the logged samples, so it depends on the logging period.
+    """
+    if len(t) < 2:
+        return 0.0
+    return float(np.sum(np.abs(np.diff(u, axis=0))) / (t[-1] - t[0]))
+
+
+def drift_rate(t: FloatArray, x: FloatArray) -> list[float]:
+    """Least-squares slope of each column of ``x`` against ``t`` (units of x per second)."""
+    if len(t) < 2:
+        return [0.0] * x.shape[1]
+    A = np.vstack([t - t.mean(), np.ones_like(t)]).T
+    coef, *_ = np.linalg.lstsq(A, x, rcond=None)
+    return [float(v) for v in coef[0]]
+
+
+def signal_metrics(t: FloatArray, e: FloatArray, band: float, late_start: float) -> dict[str, Any]:
+    """Error metrics over the whole run and over the late window, plus the settling time."""
+    late = window_mask(t, late_start)
+    return {
+        "settling_time": settling_time(t, e, band),
+        "all": error_metrics(t, e),
+        "late": error_metrics(t[late], e[late]),
+    }

@@ -1,0 +1,137 @@
+"""Compiled manipulator dynamics: the only place the equations of motion are written.
+
+Every function is a Numba ``njit`` kernel over plain arrays, writing into caller-owned output
+buffers so that the simulation loop allocates nothing. A model is selected by an integer
+``kind`` and described by a float parameter vector ``p``; the Python classes in this package
+pack ``p`` and call these same kernels, so the Python API and the simulator cannot disagree.
+
+The trigonometric functions of ``q`` are evaluated once per integrator stage by
+:func:`model_trig` and shared by the true plant, the nominal model and the controller.
+
+Adding a model (for instance a URDF-backed chain) means a new ``kind`` branch in
+:func:`model_trig` and :func:`model_terms`; the simulator and the controllers do not change.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+TWO_LINK_PLANAR = 0
+
+# Size of the trig workspace: two-link stores cos q1, sin q1, cos q2, sin q2, cos q12, sin q12.
+N_TRIG = 6
+
+
+@njit(cache=True)
+def model_trig(kind: int, q: np.ndarray, trig: np.ndarray) -> None:
+    """Evaluate the trigonometric functions of ``q`` the model needs, into ``trig``."""
+    if kind == TWO_LINK_PLANAR:
+        trig[0] = np.cos(q[0])
+        trig[1] = np.sin(q[0])
+        trig[2] = np.cos(q[1])
+        trig[3] = np.sin(q[1])
+        q12 = q[0] + q[1]
+        trig[4] = np.cos(q12)
+        trig[5] = np.sin(q12)
+
+
+@njit(cache=True)
+def model_terms(
+    kind: int,
+    p: np.ndarray,
+    mass_scale: np.ndarray,
+    payload: float,
+    trig: np.ndarray,
+    dq: np.ndarray,
+    M: np.ndarray,
+    Cdq: np.ndarray,
+    G: np.ndarray,
+) -> None:
+    """Mass matrix ``M``, Coriolis/centrifugal vector ``C(q, dq) dq`` and gravity ``G``.
+
+    Parameters
+    ----------
+    kind : int
+        Model id (``TWO_LINK_PLANAR``).
+    p : ndarray
+        Model parameters; two-link: ``[m1, m2, l1, l2, g]`` in kg, m, m/s^2.
+    mass_scale : ndarray, shape (n_masses,)
+        Multiplier of each nominal mass, ``1 + delta_k(t)`` (SPEC 3).
+    payload : float
+        Mass added at the tip (kg), on top of the scaled tip mass.
+    trig : ndarray
+        Output of :func:`model_trig` at the same ``q``.
+    dq : ndarray, shape (n,)
+        Joint velocities (rad/s).
+    M, Cdq, G : ndarray
+        Outputs, shapes (n, n), (n,), (n,).
+
+    Notes
+    -----
+    Two-link planar arm, point masses at the link ends, angles from the horizontal, in the
+    vertical plane (paper Sec. V with the corrections of SPEC 6)::
+
+        M11 = (m1 + m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
+        M12 = M21 = m2 l2^2 + m2 l1 l2 cos q2,   M22 = m2 l2^2
+        h = m2 l1 l2 sin q2,   C dq = (-2 h dq1 dq2 - h dq2^2,  h dq1^2)
+        G1 = (m1 + m2) g l1 cos q1 + m2 g l2 cos(q1 + q2),   G2 = m2 g l2 cos(q1 + q2)
+    """
+    if kind == TWO_LINK_PLANAR:
+        m1 = p[0] * mass_scale[0]
+        m2 = p[1] * mass_scale[1] + payload
+        l1 = p[2]
+        l2 = p[3]
+        g = p[4]
+        c1 = trig[0]
+        c2 = trig[2]
+        s2 = trig[3]
+        c12 = trig[4]
+        m2l2l2 = m2 * l2 * l2
+        m2l1l2 = m2 * l1 * l2
+        M[0, 0] = (m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2
+        M[0, 1] = m2l2l2 + m2l1l2 * c2
+        M[1, 0] = M[0, 1]
+        M[1, 1] = m2l2l2
+        h = m2l1l2 * s2
+        Cdq[0] = -h * dq[1] * (2.0 * dq[0] + dq[1])
+        Cdq[1] = h * dq[0] * dq[0]
+        g2 = m2 * g * l2 * c12
+        G[0] = (m1 + m2) * g * l1 * c1 + g2
+        G[1] = g2
+
+
+@njit(cache=True)
+def solve_spd(M: np.ndarray, b: np.ndarray, x: np.ndarray, L: np.ndarray) -> None:
+    """Solve ``M x = b`` for a symmetric positive definite ``M`` (closed form for n <= 2).
+
+    ``L`` is an (n, n) workspace for the Cholesky factor when n > 2.
+    """
+    n = b.shape[0]
+    if n == 1:
+        x[0] = b[0] / M[0, 0]
+    elif n == 2:
+        inv_det = 1.0 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])
+        x0 = (M[1, 1] * b[0] - M[0, 1] * b[1]) * inv_det
+        x[1] = (M[0, 0] * b[1] - M[1, 0] * b[0]) * inv_det
+        x[0] = x0
+    else:
+        for i in range(n):
+            for j in range(i + 1):
+                acc = M[i, j]
+                for k in range(j):
+                    acc -= L[i, k] * L[j, k]
+                if i == j:
+                    L[i, i] = np.sqrt(acc)
+                else:
+                    L[i, j] = acc / L[j, j]
+        for i in range(n):  # forward substitution L y = b
+            acc = b[i]
+            for k in range(i):
+                acc -= L[i, k] * x[k]
+            x[i] = acc / L[i, i]
+        for i in range(n - 1, -1, -1):  # back substitution L^T x = y
+            acc = x[i]
+            for k in range(i + 1, n):
+                acc -= L[k, i] * x[k]
+            x[i] = acc / L[i, i]

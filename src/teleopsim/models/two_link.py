@@ -1,0 +1,109 @@
+"""The paper's two-link planar arm (Sec. V, corrected as in SPEC 2 and 6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from teleopsim._errors import check_positive
+from teleopsim.models import _kernels
+from teleopsim.models.base import FloatArray, Manipulator
+
+__all__ = ["PAPER_ARM", "TwoLinkPlanar"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TwoLinkPlanar(Manipulator):
+    """Two-link planar arm in the vertical plane with point masses at the link ends.
+
+    Angles are measured from the horizontal; ``q2`` is relative to link 1.
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Point masses at the ends of links 1 and 2 (kg).
+    l1, l2 : float
+        Link lengths (m).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    References
+    ----------
+    Ounissi and Ben Romdhane (2020), Sec. V; ``M11`` and ``G1`` corrected (SPEC 6).
+
+    Examples
+    --------
+    >>> arm = TwoLinkPlanar()
+    >>> float(arm.mass_matrix([0.0, 0.0])[1, 1])  # m2 l2^2
+    0.125
+    """
+
+    m1: float = 4.0
+    m2: float = 0.5
+    l1: float = 0.5
+    l2: float = 0.5
+    g: float = 9.81
+
+    kind: ClassVar[str] = "two_link_planar"
+    kernel_id: ClassVar[int] = _kernels.TWO_LINK_PLANAR
+    n_joints: ClassVar[int] = 2
+    mass_names: ClassVar[tuple[str, ...]] = ("m1", "m2")
+
+    def __post_init__(self) -> None:
+        for name in ("m1", "m2", "l1", "l2", "g"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+
+    def kernel_params(self) -> FloatArray:
+        return np.array([self.m1, self.m2, self.l1, self.l2, self.g], dtype=float)
+
+    def coriolis_matrix(
+        self,
+        q: ArrayLike,
+        dq: ArrayLike,
+        factorisation: str = "christoffel",
+        mass_scale: ArrayLike | None = None,
+        payload: float = 0.0,
+    ) -> FloatArray:
+        """The matrix ``C(q, dq)``.
+
+        ``factorisation="christoffel"`` gives ``[[-h dq2, -h (dq1 + dq2)], [h dq1, 0]]``, for which
+        ``dM/dt - 2 C`` is skew-symmetric; ``"paper"`` gives the paper's
+        ``[[-2 h dq2, -h dq2], [h dq1, 0]]``. Both have the same product ``C dq``.
+        """
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        scale = np.ones(2) if mass_scale is None else np.asarray(mass_scale, dtype=float)
+        m2 = self.m2 * scale[1] + payload
+        h = m2 * self.l1 * self.l2 * np.sin(q[1])
+        if factorisation == "christoffel":
+            return np.array([[-h * dq[1], -h * (dq[0] + dq[1])], [h * dq[0], 0.0]])
+        if factorisation == "paper":
+            return np.array([[-2.0 * h * dq[1], -h * dq[1]], [h * dq[0], 0.0]])
+        raise ValueError(
+            f"factorisation: must be one of 'christoffel', 'paper', got {factorisation!r}"
+        )
+
+    def mass_matrix_derivative(self, q: ArrayLike, dq: ArrayLike) -> FloatArray:
+        """``dM/dt`` along the motion, shape (2, 2)."""
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        d = -self.m2 * self.l1 * self.l2 * np.sin(q[1]) * dq[1]
+        return np.array([[2.0 * d, d], [d, 0.0]])
+
+    def energy(self, q: ArrayLike, dq: ArrayLike) -> tuple[float, float]:
+        """Kinetic and potential energy (J), potential zero at the shoulder height."""
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        M = self.mass_matrix(q)
+        kinetic = 0.5 * float(dq @ M @ dq)
+        potential = self.g * (
+            (self.m1 + self.m2) * self.l1 * np.sin(q[0]) + self.m2 * self.l2 * np.sin(q[0] + q[1])
+        )
+        return kinetic, float(potential)
+
+
+#: The paper's arm (Sec. V): m1 = 4 kg, m2 = 0.5 kg, l1 = l2 = 0.5 m, g = 9.81 m/s^2.
+PAPER_ARM = TwoLinkPlanar(m1=4.0, m2=0.5, l1=0.5, l2=0.5, g=9.81)

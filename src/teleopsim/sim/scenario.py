@@ -1,0 +1,579 @@
+"""Scenarios: every parameter of a run, validated once, read from and written to TOML.
+
+A scenario file is a TOML document (see ``src/teleopsim/scenarios/`` for the built-in ones)::
+
+    id = "paper-anftsmc-v1"
+    [simulation]            # t_end, control_period, substeps, integrator, controller_mode, ...
+    [trajectory]            # the master's desired trajectory q_md(t)
+    [channel]               # reference = "master" | "desired"
+    [channel.delay]         # kind = "constant" | "exponential" | "sinusoid" | "piecewise_linear"
+    [master] / [slave]      # q0, dq0
+    [master.model]          # kind = "two_link_planar", preset = "paper" or m1, m2, l1, l2, g
+    [master.controller]     # kind = "pd" | "nftsmc" | "anftsmc" | "ctc" | "smc", its gains
+    [master.uncertainty]    # kind = "none" | "sinusoid" | "constant" | "random"
+    [master.disturbance]    # P(t)
+    [[payload]]             # arm, mass, time (any number of entries)
+    [metrics]               # settling_band, late_window
+
+Every key has a default, so a file states only what differs. Unknown keys, wrong types and
+invalid values raise :class:`~teleopsim._errors.ParameterError` naming the dotted key.
+:meth:`Scenario.to_toml` writes every parameter out, so a saved scenario repeats its run
+exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from teleopsim._errors import (
+    ParameterError,
+    check_choice,
+    check_positive,
+    check_vector,
+)
+from teleopsim.channels.delays import DELAYS, DelayProfile, ExponentialDelay, PiecewiseLinearDelay
+from teleopsim.controllers import ANFTSMC, CONTROLLERS, Controller
+from teleopsim.models import MODELS, PRESETS, Manipulator, TwoLinkPlanar
+from teleopsim.trajectories import SinusoidTrajectory
+from teleopsim.uncertainty import (
+    MASS_UNCERTAINTIES,
+    Disturbance,
+    MassUncertainty,
+    Payload,
+    SinusoidalMassUncertainty,
+)
+
+__all__ = [
+    "ArmSpec",
+    "ChannelSpec",
+    "MetricsSettings",
+    "Scenario",
+    "SimulationSettings",
+    "apply_overrides",
+    "builtin_scenarios",
+    "load_scenario",
+    "parse_value",
+]
+
+CONTROLLER_MODES = ("zoh", "continuous")
+REFERENCES = ("master", "desired")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationSettings:
+    """How a run is integrated.
+
+    Parameters
+    ----------
+    t_end : float
+        Horizon (s).
+    control_period : float
+        Controller sample time ``Tc`` (s); also the logging period.
+    substeps : int
+        Integrator steps per control period (the step is ``Tc / substeps``).
+    integrator : str
+        ``"rk4"`` or ``"euler"``.
+    controller_mode : str
+        ``"zoh"``: sampled, held at ``Tc``; ``"continuous"``: evaluated at every stage.
+    log_every : int
+        Keep one logged control sample in ``log_every`` (decimation).
+    max_joint_speed : float
+        A run whose joint speed exceeds this (rad/s) stops as diverged.
+    """
+
+    t_end: float = 20.0
+    control_period: float = 1e-3
+    substeps: int = 1
+    integrator: str = "rk4"
+    controller_mode: str = "zoh"
+    log_every: int = 1
+    max_joint_speed: float = 1e3
+
+    def __post_init__(self) -> None:
+        from teleopsim.sim.integrators import INTEGRATORS
+
+        object.__setattr__(self, "t_end", check_positive("t_end", self.t_end))
+        tc = check_positive("control_period", self.control_period)
+        object.__setattr__(self, "control_period", tc)
+        for name in ("substeps", "log_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ParameterError(name, "must be an integer >= 1", v)
+        check_choice("integrator", self.integrator, tuple(INTEGRATORS))
+        check_choice("controller_mode", self.controller_mode, CONTROLLER_MODES)
+        object.__setattr__(
+            self, "max_joint_speed", check_positive("max_joint_speed", self.max_joint_speed)
+        )
+        n = self.t_end / tc
+        if abs(n - round(n)) > 1e-9 * max(1.0, n):
+            raise ParameterError(
+                "t_end", f"must be a whole number of control periods ({tc:g} s)", self.t_end
+            )
+        if round(n) < 1:
+            raise ParameterError("t_end", "must span at least one control period", self.t_end)
+
+    @property
+    def n_control(self) -> int:
+        """Number of control periods in the horizon."""
+        return round(self.t_end / self.control_period)
+
+    @property
+    def step(self) -> float:
+        """Integrator step (s)."""
+        return self.control_period / self.substeps
+
+
+@dataclass(frozen=True, kw_only=True)
+class ChannelSpec:
+    """The communication channel: delay profile and what the slave tracks (SPEC 4).
+
+    Parameters
+    ----------
+    reference : str
+        ``"master"``: ``q_sd = q_m(t - T)`` (Sec. V, default); ``"desired"``:
+        ``q_sd = q_md(t - T)`` (Sec. III).
+    delay : DelayProfile
+        ``T(t)``; the paper's ``1 - 0.5 exp(-0.5 t)`` by default.
+    """
+
+    reference: str = "master"
+    delay: DelayProfile = field(default_factory=ExponentialDelay)
+
+    def __post_init__(self) -> None:
+        check_choice("reference", self.reference, REFERENCES)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmSpec:
+    """One arm: its model, controller, uncertainty, disturbance and initial state."""
+
+    model: Manipulator = field(default_factory=TwoLinkPlanar)
+    controller: Controller = field(default_factory=ANFTSMC)
+    uncertainty: MassUncertainty = field(default_factory=SinusoidalMassUncertainty)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    q0: tuple[float, ...] = (0.0, 0.0)
+    dq0: tuple[float, ...] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        n = self.model.n_joints
+        object.__setattr__(self, "q0", check_vector("q0", self.q0, n))
+        object.__setattr__(self, "dq0", check_vector("dq0", self.dq0, n))
+
+
+@dataclass(frozen=True, kw_only=True)
+class MetricsSettings:
+    """Settings of the metrics of SPEC 8.
+
+    Parameters
+    ----------
+    settling_band : float
+        Band of the settling time (rad).
+    late_window : float
+        Length of the final window for "late" metrics and drift rates (s).
+    """
+
+    settling_band: float = 0.01
+    late_window: float = 5.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "settling_band", check_positive("settling_band", self.settling_band)
+        )
+        object.__setattr__(self, "late_window", check_positive("late_window", self.late_window))
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """A complete, validated description of one simulation run."""
+
+    id: str = "custom"
+    description: str = ""
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    trajectory: SinusoidTrajectory = field(default_factory=SinusoidTrajectory)
+    channel: ChannelSpec = field(default_factory=ChannelSpec)
+    master: ArmSpec = field(default_factory=ArmSpec)
+    slave: ArmSpec = field(default_factory=ArmSpec)
+    payload: tuple[Payload, ...] = ()
+    metrics: MetricsSettings = field(default_factory=MetricsSettings)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.id, str) or not self.id:
+            raise ParameterError("id", "must be a non-empty string", self.id)
+        if type(self.master.model) is not type(self.slave.model):
+            raise ParameterError(
+                "slave.model.kind",
+                f"must equal master.model.kind ({self.master.model.kind!r})",
+                self.slave.model.kind,
+            )
+        tips = tuple(float(arm.model.nominal_masses()[-1]) for arm in (self.master, self.slave))
+        Payload.check_total(self.payload, (tips[0], tips[1]))
+        # a payload after t_end is allowed (it never happens): shortening a run stays easy
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints of each arm."""
+        return self.master.model.n_joints
+
+    def arm(self, name: str) -> ArmSpec:
+        """The :class:`ArmSpec` called ``"master"`` or ``"slave"``."""
+        return {"master": self.master, "slave": self.slave}[name]
+
+    def replace(self, **overrides: Any) -> Scenario:
+        """A copy with dotted-key overrides, e.g. ``replace(**{"slave.controller.K": 3.0})``."""
+        return scenario_from_dict(apply_overrides(self.to_dict(), overrides))
+
+    # ----------------------------------------------------------------- serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """Every parameter as plain TOML-compatible values."""
+        return {
+            "id": self.id,
+            "description": self.description,
+            "simulation": dataclasses.asdict(self.simulation),
+            "trajectory": self.trajectory.to_dict(),
+            "channel": {"reference": self.channel.reference, "delay": self.channel.delay.to_dict()},
+            "master": _arm_to_dict(self.master),
+            "slave": _arm_to_dict(self.slave),
+            "payload": [p.to_dict() for p in self.payload],
+            "metrics": dataclasses.asdict(self.metrics),
+        }
+
+    def to_toml(self) -> str:
+        """The scenario as a TOML document with every parameter written out."""
+        import tomli_w
+
+        return tomli_w.dumps(_toml_safe(self.to_dict()))
+
+
+def _toml_safe(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _toml_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_toml_safe(v) for v in obj]
+    return obj
+
+
+def _arm_to_dict(arm: ArmSpec) -> dict[str, Any]:
+    model = {"kind": arm.model.kind, **dataclasses.asdict(arm.model)}  # type: ignore[call-overload]
+    return {
+        "q0": list(arm.q0),
+        "dq0": list(arm.dq0),
+        "model": model,
+        "controller": arm.controller.to_dict(),
+        "uncertainty": arm.uncertainty.to_dict(),
+        "disturbance": dataclasses.asdict(arm.disturbance),
+    }
+
+
+# --------------------------------------------------------------------- building from dicts
+def _fail_prefix(prefix: str, err: ParameterError) -> ParameterError:
+    return ParameterError(
+        f"{prefix}.{err.field}" if prefix else err.field, err.requirement, err.value
+    )
+
+
+def _build(cls: type, table: Any, where: str, exclude: tuple[str, ...] = ()) -> Any:
+    """Construct the dataclass ``cls`` from ``table``, naming ``where`` in every error."""
+    if not isinstance(table, Mapping):
+        raise ParameterError(where, "must be a table", table)
+    names = [f.name for f in fields(cls) if f.init and f.name not in exclude]
+    unknown = [k for k in table if k not in names]
+    if unknown:
+        key = f"{where}.{unknown[0]}" if where else unknown[0]
+        raise ParameterError(
+            key, "is not a known key; known keys: " + ", ".join(names), table[unknown[0]]
+        )
+    kwargs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items()}
+    try:
+        return cls(**kwargs)
+    except ParameterError as err:
+        raise _fail_prefix(where, err) from None
+
+
+def _build_kind(registry: Mapping[str, type], table: Any, where: str, default: str) -> Any:
+    if not isinstance(table, Mapping):
+        raise ParameterError(where, "must be a table", table)
+    kind = table.get("kind", default)
+    check_choice(f"{where}.kind", kind, tuple(registry))
+    rest = {k: v for k, v in table.items() if k != "kind"}
+    return _build(registry[kind], rest, where)
+
+
+def _build_model(table: Any, where: str) -> Manipulator:
+    if not isinstance(table, Mapping):
+        raise ParameterError(where, "must be a table", table)
+    table = dict(table)
+    kind = table.pop("kind", TwoLinkPlanar.kind)
+    check_choice(f"{where}.kind", kind, tuple(MODELS))
+    preset = table.pop("preset", None)
+    base: dict[str, Any] = {}
+    if preset is not None:
+        check_choice(f"{where}.preset", preset, tuple(PRESETS))
+        model, _source = PRESETS[preset]
+        if model.kind != kind:
+            raise ParameterError(f"{where}.preset", f"is not a preset of {kind!r}", preset)
+        base = dataclasses.asdict(model)  # type: ignore[call-overload]
+    base.update(table)
+    return _build(MODELS[kind], base, where)
+
+
+def _build_delay(table: Any, where: str, base_dir: Path | None) -> DelayProfile:
+    if (
+        isinstance(table, Mapping)
+        and table.get("kind") == PiecewiseLinearDelay.kind
+        and "file" in table
+    ):
+        extra = [k for k in table if k not in ("kind", "file")]
+        if extra:
+            raise ParameterError(
+                f"{where}.{extra[0]}", "cannot be given together with 'file'", table[extra[0]]
+            )
+        path = Path(table["file"])
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.is_file():
+            raise ParameterError(f"{where}.file", "must name an existing CSV file", str(path))
+        try:
+            return PiecewiseLinearDelay.from_csv(path)
+        except ParameterError as err:
+            raise _fail_prefix(where, err) from None
+        except ValueError as err:
+            raise ParameterError(f"{where}.file", f"must hold numbers ({err})", str(path)) from None
+    try:
+        return _build_kind(DELAYS, table, where, ExponentialDelay.kind)
+    except ParameterError as err:
+        if err.field == "delay":  # raised by the profile's own order check
+            raise ParameterError(where, err.requirement, err.value) from None
+        if err.field.endswith(".delay"):
+            raise ParameterError(err.field[: -len(".delay")], err.requirement, err.value) from None
+        raise
+
+
+def _build_arm(table: Any, where: str) -> ArmSpec:
+    if not isinstance(table, Mapping):
+        raise ParameterError(where, "must be a table", table)
+    known = ("q0", "dq0", "model", "controller", "uncertainty", "disturbance")
+    for k in table:
+        if k not in known:
+            raise ParameterError(
+                f"{where}.{k}", "is not a known key; known keys: " + ", ".join(known), table[k]
+            )
+    model = _build_model(table.get("model", {}), f"{where}.model")
+    controller = _build_kind(
+        CONTROLLERS, table.get("controller", {}), f"{where}.controller", ANFTSMC.kind
+    )
+    unc = _build_kind(
+        MASS_UNCERTAINTIES,
+        table.get("uncertainty", {}),
+        f"{where}.uncertainty",
+        SinusoidalMassUncertainty.kind,
+    )
+    dist = _build(Disturbance, table.get("disturbance", {}), f"{where}.disturbance")
+    n = model.n_joints
+    kw: dict[str, Any] = {
+        "model": model,
+        "controller": controller,
+        "uncertainty": unc,
+        "disturbance": dist,
+    }
+    for key in ("q0", "dq0"):
+        kw[key] = table.get(key, [0.0] * n)
+    try:
+        return ArmSpec(**kw)
+    except ParameterError as err:
+        raise _fail_prefix(where, err) from None
+
+
+def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) -> Scenario:
+    """Build and validate a :class:`Scenario` from a nested mapping (a parsed TOML file).
+
+    Parameters
+    ----------
+    data : mapping
+        The scenario's tables, as documented in the module docstring.
+    base_dir : Path, optional
+        Directory that relative file names (a delay trace) are resolved against.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown key, a wrong type or an invalid value, naming the dotted key.
+    """
+    if not isinstance(data, Mapping):
+        raise ParameterError("scenario", "must be a table", data)
+    known = (
+        "id",
+        "description",
+        "simulation",
+        "trajectory",
+        "channel",
+        "master",
+        "slave",
+        "payload",
+        "metrics",
+    )
+    for k in data:
+        if k not in known:
+            raise ParameterError(k, "is not a known key; known keys: " + ", ".join(known), data[k])
+    sim = _build(SimulationSettings, data.get("simulation", {}), "simulation")
+    traj = _build(SinusoidTrajectory, data.get("trajectory", {}), "trajectory")
+    ch = (
+        dict(data.get("channel", {}))
+        if isinstance(data.get("channel", {}), Mapping)
+        else data["channel"]
+    )
+    if not isinstance(ch, Mapping):
+        raise ParameterError("channel", "must be a table", ch)
+    delay = _build_delay(ch.get("delay", {}), "channel.delay", base_dir)
+    channel = _build(
+        ChannelSpec, {**{k: v for k, v in ch.items() if k != "delay"}, "delay": delay}, "channel"
+    )
+    master = _build_arm(data.get("master", {}), "master")
+    slave = _build_arm(data.get("slave", {}), "slave")
+    pl_raw = data.get("payload", [])
+    if isinstance(pl_raw, Mapping):
+        pl_raw = [pl_raw]
+    if not isinstance(pl_raw, (list, tuple)):
+        raise ParameterError("payload", "must be a list of tables (arm, mass, time)", pl_raw)
+    payload = tuple(_build(Payload, p, f"payload[{k}]") for k, p in enumerate(pl_raw))
+    metrics = _build(MetricsSettings, data.get("metrics", {}), "metrics")
+    try:
+        traj.coefficients(master.model.n_joints)
+    except ParameterError as err:
+        raise _fail_prefix("trajectory", err) from None
+    return Scenario(
+        id=str(data.get("id", "custom")),
+        description=str(data.get("description", "")),
+        simulation=sim,
+        trajectory=traj,
+        channel=channel,
+        master=master,
+        slave=slave,
+        payload=payload,
+        metrics=metrics,
+    )
+
+
+# --------------------------------------------------------------------- overrides
+def parse_value(text: str) -> Any:
+    """Parse a command-line value as TOML (``3``, ``1e-3``, ``[1, 2]``, ``"zoh"``, ``inf``).
+
+    Bare words that are not TOML values are taken as strings, so ``--set x=zoh`` works.
+    """
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node: Any = data
+    for depth, part in enumerate(parts[:-1]):
+        where = ".".join(parts[: depth + 1])
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise ParameterError(key, f"{where}: no list entry {part!r}", value)
+            node = node[int(part)]
+            continue
+        if part not in node:
+            node[part] = {}
+        elif not isinstance(node[part], (dict, list)):
+            raise ParameterError(key, f"{where} is a value, not a table", node[part])
+        node = node[part]
+    last = parts[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ParameterError(key, f"no list entry {last!r}", value)
+        node[int(last)] = value
+        return
+    if last == "kind" and node.get("kind") != value:
+        # a new kind takes its own defaults; keys of the old kind would be unknown to it
+        node.clear()
+    node[last] = value
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Return a deep copy of ``data`` with dotted-key ``overrides`` applied.
+
+    ``kind`` overrides are applied first, and reset the table they belong to, so that
+    ``{"slave.controller.kind": "nftsmc", "slave.controller.K": 2}`` works in any order.
+    Keys may also use ``__`` as the separator (``slave__controller__K``).
+    """
+    import copy
+
+    out = copy.deepcopy(dict(data))
+    items = [(k.replace("__", "."), v) for k, v in overrides.items()]
+    items.sort(key=lambda kv: 0 if kv[0].endswith(".kind") else 1)
+    for key, value in items:
+        if not key or any(not p for p in key.split(".")):
+            raise ParameterError(key, "must be a dotted key such as slave.controller.K", value)
+        _set_path(out, key, value)
+    return out
+
+
+# --------------------------------------------------------------------- loading
+def builtin_scenarios() -> list[str]:
+    """Ids of the scenarios shipped with teleopsim."""
+    root = resources.files("teleopsim") / "scenarios"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise ParameterError(str(path), "must be a valid TOML file", str(err)) from None
+
+
+def load_scenario(
+    id_or_path: str | Path, overrides: Mapping[str, Any] | None = None, **kw: Any
+) -> Scenario:
+    """Load a built-in scenario by id, or a scenario file by path, with overrides.
+
+    Parameters
+    ----------
+    id_or_path : str or Path
+        A built-in id (``teleopsim scenarios`` lists them) or a path to a TOML file.
+    overrides : mapping, optional
+        Dotted keys and values, e.g. ``{"slave.controller.K": 3.0}``.
+    **kw
+        More overrides; ``__`` separates levels (``simulation__t_end=5.0``).
+
+    Raises
+    ------
+    ParameterError
+        If the scenario does not exist or any value is invalid.
+
+    Examples
+    --------
+    >>> sc = load_scenario("paper-anftsmc-v1", simulation__t_end=2.0)
+    >>> sc.simulation.t_end
+    2.0
+    """
+    text = str(id_or_path)
+    path = Path(text)
+    if text in builtin_scenarios() and not path.is_file():
+        ref = resources.files("teleopsim") / "scenarios" / f"{text}.toml"
+        with resources.as_file(ref) as p:
+            data = _read_toml(Path(p))
+        base_dir: Path | None = None
+    elif path.is_file():
+        data = _read_toml(path)
+        base_dir = path.parent
+    else:
+        raise ParameterError(
+            "scenario",
+            "must be a built-in id (" + ", ".join(builtin_scenarios()) + ") or an existing file",
+            text,
+        )
+    merged = {**(overrides or {}), **kw}
+    if merged:
+        data = apply_overrides(data, merged)
+    return scenario_from_dict(data, base_dir)

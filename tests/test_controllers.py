@@ -1,0 +1,144 @@
+"""Control laws against an independent NumPy transcription of SPEC 5, and their properties."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleopsim import ParameterError
+from teleopsim.controllers import (
+    ANFTSMC,
+    CONTROLLERS,
+    NFTSMC,
+    BoundaryLayerSMC,
+    ComputedTorque,
+    PDGravity,
+)
+from teleopsim.controllers import _kernels as ck
+from teleopsim.models import PAPER_ARM
+
+
+def sig(x, p):
+    return np.abs(x) ** p * np.sign(x)
+
+
+def reference_law(ctrl, xc, q, dq, e1, e2, ddqr):
+    """SPEC 5 written out with NumPy: returns (u, s, dxc)."""
+    M0, Cdq0, G0 = PAPER_ARM.terms(q, dq)
+    if ctrl.kind == "pd":
+        return G0 + ctrl.kp * e1 + ctrl.kd * e2, e2 + ctrl.kp / ctrl.kd * e1, np.zeros(3)
+    if ctrl.kind == "ctc":
+        s = e2 + ctrl.kp / ctrl.kd * e1
+        return M0 @ (ddqr + ctrl.kp * e1 + ctrl.kd * e2) + Cdq0 + G0, s, np.zeros(3)
+    if ctrl.kind == "smc":
+        s = e2 + ctrl.lam * e1
+        sw = np.clip(s / ctrl.boundary_layer, -1, 1) if ctrl.boundary_layer else np.sign(s)
+        return M0 @ (ddqr + ctrl.lam * e2 + ctrl.k * sw) + Cdq0 + G0, s, np.zeros(3)
+    a, b, K1, K2 = ctrl.alpha, ctrl.beta, ctrl.K1, ctrl.K2
+    s = e1 + K1 * sig(e1, b) + K2 * sig(e2, a)  # (6)
+    u_eq = (
+        M0 @ (ddqr + sig(e2, 2 - a) * (1 + b * K1 * np.abs(e1) ** (b - 1)) / (a * K2)) + Cdq0 + G0
+    )
+    phi = np.array([1.0, np.linalg.norm(q), np.linalg.norm(dq) ** 2])
+    bl = ctrl.boundary_layer
+    sw = np.clip(s / bl, -1, 1) if bl else np.sign(s)
+    if ctrl.kind == "nftsmc":
+        rho = ctrl.c0 + ctrl.c1 * phi[1] + ctrl.c2 * phi[2]  # (9)
+        return u_eq + M0 @ (ctrl.K * s + rho * sw), s, np.zeros(3)
+    rho = ctrl.a + xc @ phi  # (16)
+    active = np.abs(s) > ctrl.dead_zone
+    w = np.sum((s * sw * np.abs(e2) ** (a - 1))[active])  # (26)
+    gam = np.array([ctrl.gamma_0, ctrl.gamma_1, ctrl.gamma_2])
+    dxc = gam * (w * phi - ctrl.leakage * xc)
+    if np.isfinite(ctrl.c_max):
+        dxc[(xc >= ctrl.c_max) & (dxc > 0)] = 0.0
+        dxc[(xc <= 0) & (dxc < 0)] = 0.0
+    return u_eq + M0 @ (ctrl.K * s + rho * sw), s, dxc
+
+
+CASES = [
+    PDGravity(kp=30.0, kd=4.0),
+    ComputedTorque(kp=25.0, kd=10.0),
+    BoundaryLayerSMC(lam=3.0, k=7.0, boundary_layer=0.1),
+    BoundaryLayerSMC(lam=3.0, k=7.0, boundary_layer=0.0),
+    NFTSMC(K=3.0),
+    NFTSMC(K=1.0, boundary_layer=0.05, alpha=1.3, beta=2.5, K1=0.7, K2=1.4),
+    ANFTSMC(K=2.0, a=0.5, gamma_0=3.0, gamma_1=0.2, gamma_2=0.1),
+    ANFTSMC(K=2.0, leakage=0.3, dead_zone=0.05, c_max=5.0, boundary_layer=0.2, c0_init=5.0),
+]
+
+
+@pytest.mark.parametrize("ctrl", CASES, ids=lambda c: f"{c.kind}")
+def test_kernel_matches_reference_transcription(ctrl):
+    # every registered law is covered by CASES
+    assert {c.kind for c in CASES} == set(CONTROLLERS)
+    rng = np.random.default_rng(7)
+    n = 2
+    for _ in range(200):
+        q, dq, e1, e2, ddqr = (rng.uniform(-2, 2, n) for _ in range(5))
+        xc = ctrl.initial_state().copy()
+        if ctrl.state_dim:
+            xc[:3] = rng.uniform(0, 6, 3)
+        M0, Cdq0, G0 = PAPER_ARM.terms(q, dq)
+        u, s, dxc, v = np.zeros(n), np.zeros(n), np.zeros(ck.NX), np.zeros(n)
+        ck.control_law(
+            ctrl.kernel_id,
+            ctrl.kernel_params(),
+            xc,
+            q,
+            dq,
+            e1,
+            e2,
+            ddqr,
+            M0,
+            Cdq0,
+            G0,
+            u,
+            s,
+            dxc,
+            v,
+        )
+        u_ref, s_ref, dxc_ref = reference_law(ctrl, xc[:3], q, dq, e1, e2, ddqr)
+        # same arithmetic in a different order: agreement to a few ulps of the magnitudes
+        np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(s, s_ref, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(dxc[:3], dxc_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_equivalent_control_makes_s_stationary():
+    # with F = 0 and no switching (K = 0, rho = 0) the control (7) gives ds/dt = 0 on the
+    # nominal plant: check ds/dt by finite differences along the closed-loop flow
+    ctrl = NFTSMC(K=0.0, c0=0.0, c1=0.0, c2=0.0)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, dq = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+        qd, dqd, ddqd = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 2)
+        e1, e2 = qd - q, dqd - dq
+        u, _s, _ = reference_law(ctrl, np.zeros(3), q, dq, e1, e2, ddqd)
+        ddq = PAPER_ARM.forward_dynamics(q, dq, u)
+        ds = (
+            e2
+            + ctrl.beta * ctrl.K1 * np.abs(e1) ** (ctrl.beta - 1) * e2
+            + ctrl.alpha * ctrl.K2 * np.abs(e2) ** (ctrl.alpha - 1) * (ddqd - ddq)
+        )
+        np.testing.assert_allclose(ds, 0.0, atol=1e-11)
+
+
+@pytest.mark.parametrize(
+    ("factory", "field"),
+    [
+        (lambda: NFTSMC(alpha=2.5), "alpha"),
+        (lambda: NFTSMC(alpha=1.0), "alpha"),
+        (lambda: NFTSMC(beta=1.4), "beta"),
+        (lambda: ANFTSMC(K1=0.0), "K1"),
+        (lambda: ANFTSMC(gamma_1=-1.0), "gamma_1"),
+        (lambda: ANFTSMC(c0_init=float("nan")), "c0_init"),
+        (lambda: ANFTSMC(c_max=1.0, c0_init=2.0), "c0_init"),
+        (lambda: PDGravity(kd=0.0), "kd"),
+        (lambda: BoundaryLayerSMC(boundary_layer=-0.1), "boundary_layer"),
+    ],
+)
+def test_invalid_gains_are_rejected(factory, field):
+    with pytest.raises(ParameterError) as info:
+        factory()
+    assert info.value.field == field

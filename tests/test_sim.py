@@ -1,0 +1,157 @@
+"""System-level checks of the simulator on the paper's scenarios."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleopsim import load_scenario, simulate
+from teleopsim.sim.simulate import kink_times
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    return {sid: simulate(load_scenario(sid)) for sid in ("paper-nftsmc-v1", "paper-anftsmc-v1")}
+
+
+# Bounds asserted for the paper scenarios (20 s, Tc = 1 ms, zoh, RK4). Measured when the
+# defaults were chosen: NFTSMC settles in 1.90 s (master) and 14.5 s (slave); ANFTSMC in
+# 2.87 s and 3.09 s; late (15-20 s) RMS errors 0.8e-3 to 2.1e-3 rad. The bounds leave margin
+# for platform rounding but fail if either controller stops converging.
+@pytest.mark.parametrize(
+    ("sid", "settle_bound"),
+    [("paper-nftsmc-v1", (3.0, 17.0)), ("paper-anftsmc-v1", (4.0, 5.0))],
+)
+def test_paper_scenarios_converge(paper_runs, sid, settle_bound):
+    res = paper_runs[sid]
+    assert res.ok, res.message
+    m = res.metrics
+    for arm, bound in zip(("master", "slave"), settle_bound, strict=True):
+        tr = m[arm]["tracking"]
+        assert tr["settling_time"] is not None and tr["settling_time"] < bound, (arm, tr)
+        assert tr["late"]["rms"] < 5e-3
+        assert tr["late"]["max"] < 1e-2  # inside the settling band
+    # the master-slave mismatch is set by the ~1 s delay on a 1 rad/s cosine: ~2 sin(T/2)
+    # per joint, so a late RMS near 0.88 rad, far above the tracking error
+    assert 0.7 < m["mismatch"]["late"]["rms"] < 1.0
+
+
+def test_literal_adaptive_law_never_decreases(paper_runs):
+    res = paper_runs["paper-anftsmc-v1"]
+    # (26) integrates gamma * w * phi with w >= 0 and phi >= 0: estimates are non-decreasing
+    assert np.all(np.diff(res.chat, axis=1) >= 0.0)
+    assert np.all(res.chat[:, -1] > res.chat[:, 0])
+
+
+def test_literal_law_non_decreasing_in_continuous_mode():
+    res = simulate(
+        load_scenario(
+            "paper-anftsmc-v1",
+            {"simulation.t_end": 3.0, "simulation.controller_mode": "continuous"},
+        )
+    )
+    assert res.ok
+    assert np.all(np.diff(res.chat, axis=1) >= -1e-15)
+
+
+def test_leakage_and_projection_bound_the_estimates():
+    ov = {"simulation.t_end": 6.0}
+    for arm in ("master", "slave"):
+        ov[f"{arm}.controller.c_max"] = 30.0
+    res = simulate(load_scenario("paper-anftsmc-v1", ov))
+    assert res.ok and res.chat.max() <= 30.0
+    assert res.chat.max() == pytest.approx(30.0)  # the literal law does reach the bound here
+    leak = {f"{arm}.controller.leakage": 1.0 for arm in ("master", "slave")}
+    res2 = simulate(load_scenario("paper-anftsmc-v1", {"simulation.t_end": 6.0, **leak}))
+    assert res2.ok
+    assert np.any(np.diff(res2.chat[1, :, 0]) < 0)  # leakage lets the estimate come back down
+
+
+def test_anftsmc_with_frozen_estimates_is_nftsmc():
+    # gamma = 0, a = 0 and c_hat(0) = (c0, c1, c2) turn (16) into (9): identical runs
+    ov = {"simulation.t_end": 3.0}
+    for arm in ("master", "slave"):
+        ov.update(
+            {
+                f"{arm}.controller.gamma_0": 0.0,
+                f"{arm}.controller.gamma_1": 0.0,
+                f"{arm}.controller.gamma_2": 0.0,
+                f"{arm}.controller.a": 0.0,
+                f"{arm}.controller.c0_init": 9.5,
+                f"{arm}.controller.c1_init": 2.2,
+                f"{arm}.controller.c2_init": 2.8,
+            }
+        )
+    a = simulate(load_scenario("paper-anftsmc-v1", ov))
+    b = simulate(load_scenario("paper-nftsmc-v1", simulation__t_end=3.0))
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.u, b.u)
+
+
+def test_divergence_stops_with_status_and_no_nans():
+    res = simulate(load_scenario("paper-anftsmc-v1", {"slave.controller.gamma_2": 1.0}))
+    assert res.status == "diverged"
+    assert "slave" in res.message and "t = " in res.message
+    assert res.t_fail is not None and 0 < res.t_fail < 1.0
+    assert np.all(np.isfinite(res.q)) and len(res.t) < 1000
+    assert res.t[-1] <= res.t_fail
+
+
+def test_nonfinite_state_is_reported():
+    # an absurd speed bound still catches a non-finite state first if the state blows up
+    res = simulate(
+        load_scenario(
+            "paper-anftsmc-v1",
+            {"slave.controller.gamma_2": 1e6, "simulation.max_joint_speed": 1e300},
+        )
+    )
+    assert res.status == "diverged"
+    assert "non-finite" in res.message
+
+
+def test_payload_and_true_masses_are_logged(paper_runs):
+    res = paper_runs["paper-anftsmc-v1"]
+    t = res.t
+    # slave tip mass = 0.5 (1 + 0.1 sin t) + 0.1 kg from t = 5 s; master has no payload
+    expected = 0.5 * (1 + 0.1 * np.sin(t)) + np.where(t >= 5.0, 0.1, 0.0)
+    np.testing.assert_allclose(res.mass[1, :, 1], expected, atol=1e-12)
+    np.testing.assert_allclose(res.mass[0, :, 0], 4.0 * (1 + 0.1 * np.sin(t)), atol=1e-12)
+
+
+def test_kinks_include_first_arrival_and_payload():
+    sc = load_scenario("paper-anftsmc-v1", {"payload.0.time": 5.0005, "payload.0.arm": "master"})
+    k = kink_times(sc)
+    d = sc.channel.delay
+    assert np.any(np.isclose(k, d.arrival_time(0.0), atol=1e-14))
+    assert np.any(np.isclose(k, 5.0005, atol=1e-14))
+    assert np.any(np.isclose(k, d.arrival_time(5.0005), atol=1e-14))
+
+
+def test_decimated_log_is_a_subsample():
+    full = simulate(load_scenario("paper-anftsmc-v1", simulation__t_end=2.0))
+    dec = simulate(
+        load_scenario("paper-anftsmc-v1", simulation__t_end=2.0, simulation__log_every=10)
+    )
+    np.testing.assert_array_equal(dec.t, full.t[::10])
+    np.testing.assert_array_equal(dec.q, full.q[:, ::10])
+    np.testing.assert_array_equal(dec.u, full.u[:, ::10])
+
+
+def test_nominal_plant_without_disturbance_pd_holds_equilibrium():
+    # gravity compensation on the exact plant, zero error: the arm stays put (up to rounding)
+    ov = {
+        "master.controller.kind": "pd",
+        "slave.controller.kind": "pd",
+        "master.uncertainty.kind": "none",
+        "slave.uncertainty.kind": "none",
+        "master.disturbance.amplitude": 0.0,
+        "slave.disturbance.amplitude": 0.0,
+        "trajectory.amplitude": 0.0,
+        "trajectory.offset": 0.3,
+        "master.q0": [0.3, 0.3],
+        "slave.q0": [0.3, 0.3],
+        "payload": [],
+        "simulation.t_end": 2.0,
+    }
+    res = simulate(load_scenario("paper-anftsmc-v1", ov))
+    np.testing.assert_allclose(res.q, 0.3, atol=1e-12)
