@@ -36,8 +36,9 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 def write_netcdf(path: str | Path, result: SimulationResult) -> None:
     """Write ``result.to_dataset()``; engine h5netcdf if installed, else SciPy's NetCDF3."""
     ds = result.to_dataset()
-    try:
+    try:  # h5netcdf writes NetCDF4 through h5py; without both, SciPy writes NetCDF3
         import h5netcdf  # noqa: F401
+        import h5py  # noqa: F401
 
         engine = "h5netcdf"
     except ImportError:

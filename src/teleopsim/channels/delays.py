@@ -181,7 +181,7 @@ class SinusoidalDelay(DelayProfile):
         if mean < abs(amp):
             raise ParameterError("mean", f"must be >= |amplitude| = {abs(amp):g} so T >= 0", mean)
         if abs(amp) * freq >= 1.0:
-            raise _order_error(f"max T' = |amplitude| * frequency = {abs(amp) * freq:g}", amp)
+            raise _order_error(f"max T' = |amplitude| * frequency = {abs(amp) * freq:g} >= 1", amp)
         for name, v in (("mean", mean), ("amplitude", amp), ("frequency", freq), ("phase", phase)):
             object.__setattr__(self, name, v)
 

@@ -341,6 +341,8 @@ def _build_delay(table: Any, where: str, base_dir: Path | None) -> DelayProfile:
         try:
             return PiecewiseLinearDelay.from_csv(path)
         except ParameterError as err:
+            if err.field == "delay":  # the profile's own order check names the whole profile
+                raise ParameterError(where, err.requirement, err.value) from None
             raise _fail_prefix(where, err) from None
         except ValueError as err:
             raise ParameterError(f"{where}.file", f"must hold numbers ({err})", str(path)) from None

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from teleopsim._errors import ParameterError, check_vector
+from teleopsim._errors import ParameterError, check_finite, check_vector
 from teleopsim.models.base import FloatArray
 
 __all__ = ["TRAJECTORIES", "SinusoidTrajectory"]
@@ -48,7 +48,7 @@ class SinusoidTrajectory:
             if isinstance(v, (list, tuple)):
                 object.__setattr__(self, name, check_vector(name, v))
             else:
-                object.__setattr__(self, name, check_vector(name, [v])[0])
+                object.__setattr__(self, name, check_finite(name, v))
 
     def _vec(self, name: str, n: int) -> FloatArray:
         v = getattr(self, name)
