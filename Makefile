@@ -23,7 +23,7 @@ demo: $(VENV)/.core
 	@echo "Results, metrics and figures are in $(OUT)/paper-nftsmc-v1 and $(OUT)/paper-anftsmc-v1"
 
 test: $(VENV)/.test
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests $(wildcard benchmarks)
 	$(PY) -m pytest
 
 bench: $(VENV)/.test
