@@ -20,7 +20,9 @@ $(VENV)/.test: pyproject.toml $(VENV)/.core
 demo: $(VENV)/.core
 	$(VENV)/bin/teleopsim run paper-nftsmc-v1 --out $(OUT)/paper-nftsmc-v1
 	$(VENV)/bin/teleopsim run paper-anftsmc-v1 --out $(OUT)/paper-anftsmc-v1
-	@echo "Results, metrics and figures are in $(OUT)/paper-nftsmc-v1 and $(OUT)/paper-anftsmc-v1"
+	$(VENV)/bin/teleopsim reproduce --out $(OUT)/reproduce
+	@echo "Runs (timeseries, metrics, figures): $(OUT)/paper-nftsmc-v1 and $(OUT)/paper-anftsmc-v1"
+	@echo "Report of the reproduction: $(OUT)/reproduce/report.html (numbers in summary.json)"
 
 test: $(VENV)/.test
 	$(VENV)/bin/ruff check src tests $(wildcard benchmarks)

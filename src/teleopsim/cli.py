@@ -3,6 +3,7 @@
     teleopsim run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--format csv|netcdf|mat]
     teleopsim scenarios
     teleopsim validate FILE [--set KEY=VALUE ...]
+    teleopsim reproduce [--out DIR] [--no-study]
 
 Exit codes: 0 success, 2 invalid input (one line naming the field, the requirement and the
 value), 3 a run that diverged (its partial results are still written), 1 anything else.
@@ -116,6 +117,29 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """Reproduce the paper: runs, claims, baselines, study, HTML report."""
+    from teleopsim.reproduce.run import reproduce
+
+    out = Path(args.out)
+    t0 = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(f"  [{time.perf_counter() - t0:6.1f} s] {msg}", flush=True)
+
+    summary = reproduce(out, study=not args.no_study, progress=progress)
+    if not args.quiet:
+        for mode in ("zoh", "continuous"):
+            held = sum(c["holds"] for c in summary["claims"][mode])
+            print(f"claims ({mode}): {held} of {len(summary['claims'][mode])} hold")
+        for c in summary["claims"]["zoh"]:
+            print(f"  {'holds        ' if c['holds'] else 'does not hold'}  {c['claim']}")
+        print(f"report: {(out / 'report.html').resolve()}")
+        print(f"numbers: {(out / 'summary.json').resolve()}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``teleopsim`` command."""
     p = argparse.ArgumentParser(
@@ -151,6 +175,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("file", help="scenario file (or built-in id)")
     v.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
     v.set_defaults(func=cmd_validate)
+    rp = sub.add_parser("reproduce", help="reproduce the paper: claims, figures, study, report")
+    rp.add_argument("--out", default="runs/reproduce", help="output directory")
+    rp.add_argument(
+        "--no-study", action="store_true", help="skip the study of the unspecified parameters"
+    )
+    rp.add_argument("--quiet", action="store_true", help="print nothing on success")
+    rp.set_defaults(func=cmd_reproduce)
     return p
 
 

@@ -1,0 +1,1289 @@
+"""Figures of a :class:`~teleopsim.sim.result.SimulationResult`; the one module using matplotlib.
+
+Every ``plot_*`` function takes the result, optionally an array of matplotlib ``Axes`` to draw
+into (``ax=None`` creates a new :class:`matplotlib.figure.Figure`), and returns a
+:class:`PlotHandles` with the figure, the axes and the drawn lines, in the manner of
+python-control's ``ControlPlot``. :func:`save_figures` writes all of them to files.
+
+matplotlib is imported lazily, inside the functions, so ``import teleopsim.plots`` costs nothing
+and the rest of the package never pulls it in. Figures are built with
+:class:`matplotlib.figure.Figure` directly, not with ``pyplot``: they need no GUI backend, are not
+registered in pyplot's global figure list (so nothing has to be closed), and never touch the
+process-wide backend choice. New figures get fixed margins in inches rather than a layout
+engine (constrained layout doubled the time to save them). The house style (fonts, grid, line
+widths) is applied through ``matplotlib.rc_context``, so the caller's ``rcParams`` are left as
+they were.
+
+Colours are fixed per arm (master blue, slave red); references are black and dashed; the
+master's undelayed position on the slave's figure is blue and dashed. Each payload instant is
+marked on the time axes of the arm it concerns (on shared axes: every payload) by a vertical
+dotted grey line labelled ``"payload"``.
+
+Decimation
+----------
+A 20 s run at 1 kHz logs 20 001 samples per signal; drawing every one is slow and invisible at
+figure resolution, while plain striding would hide the chattering spikes of the sliding-mode
+torques. Long signals are therefore drawn through a **min/max envelope** (:func:`decimate`): the
+samples are split into ``max_points // 2 - 1`` consecutive bins and each bin contributes the
+sample of its minimum and the sample of its maximum, in time order, plus the first and the last
+sample of the record. The drawn line thus keeps every local extreme at bin resolution, in
+particular the global minimum and maximum, and the envelope of a chattering signal is exactly
+the band it sweeps. With the default ``max_points = 4000`` (about 2000 bins, more than the
+figure's width in pixels) the picture is indistinguishable from the full-resolution one.
+Signals with at most ``max_points`` samples are drawn as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    from teleopsim.sim.result import SimulationResult
+
+__all__ = [
+    "ARM_COLORS",
+    "MAX_POINTS",
+    "PlotHandles",
+    "decimate",
+    "decimation_indices",
+    "plot_delay_and_masses",
+    "plot_drift",
+    "plot_error_comparison",
+    "plot_errors",
+    "plot_estimates",
+    "plot_phase",
+    "plot_positions",
+    "plot_sliding",
+    "plot_study_axis",
+    "plot_torques",
+    "save_figures",
+    "switching_curve",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+#: Line colour of each arm, used on every figure.
+ARM_COLORS: dict[str, str] = {"master": "#1f5fa8", "slave": "#c8302c"}
+_REF_COLOR = "black"
+_PAYLOAD_COLOR = "0.35"
+_MISMATCH_COLOR = "#6a3d9a"
+_BAND_COLOR = "0.55"
+_ARMS = ("master", "slave")
+_TAGS = {"master": "m", "slave": "s"}
+
+#: Default upper bound on the points drawn per line (see the module docstring).
+MAX_POINTS = 4000
+
+#: Width of a figure (in), a two-column journal figure.
+_WIDTH = 7.0
+
+_STYLE: dict[str, Any] = {
+    "font.family": "serif",
+    "font.serif": ["STIXGeneral", "DejaVu Serif"],
+    "mathtext.fontset": "stix",
+    "font.size": 9.0,
+    "axes.titlesize": 9.0,
+    "axes.labelsize": 9.0,
+    "xtick.labelsize": 8.0,
+    "ytick.labelsize": 8.0,
+    "legend.fontsize": 7.5,
+    "legend.framealpha": 0.85,
+    "legend.edgecolor": "0.8",
+    "legend.handlelength": 2.2,
+    "figure.titlesize": 10.0,
+    "axes.grid": True,
+    "grid.color": "0.85",
+    "grid.linewidth": 0.5,
+    "grid.linestyle": "-",
+    "axes.linewidth": 0.7,
+    "axes.axisbelow": True,
+    "lines.linewidth": 1.1,
+    "xtick.direction": "in",
+    "ytick.direction": "in",
+    "xtick.top": True,
+    "ytick.right": True,
+    "axes.formatter.limits": (-3, 4),
+    "axes.formatter.use_mathtext": False,
+    "savefig.bbox": "standard",
+    "path.simplify": True,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class PlotHandles:
+    """What a ``plot_*`` function drew.
+
+    Attributes
+    ----------
+    figure : matplotlib.figure.Figure
+        The figure holding :attr:`axes`.
+    axes : ndarray of Axes, shape (rows, cols)
+        The axes, rows and columns as documented by each function.
+    lines : dict of str to list of Line2D
+        Named groups of lines: ``"payload"`` (the payload markers), and per function e.g.
+        ``"switching_curve"`` (:func:`plot_phase`) or ``"band"`` (:func:`plot_errors`).
+    """
+
+    figure: Figure
+    axes: NDArray[np.object_]
+    lines: dict[str, list[Line2D]] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------- decimation
+def decimation_indices(y: FloatArray, max_points: int = MAX_POINTS) -> IntArray:
+    """Indices of the samples kept by the min/max envelope of ``y`` (see the module docstring).
+
+    Parameters
+    ----------
+    y : ndarray, shape (N,) or (N, k)
+        The signal; for ``k`` columns the union of the columns' envelopes is returned (as for
+        the two coordinates of a phase-plane curve).
+    max_points : int
+        Upper bound on the number of indices per column, >= 4.
+
+    Returns
+    -------
+    ndarray of int, shape (M,)
+        Sorted, distinct indices into the sample axis; ``M <= k * max_points``. All ``N`` indices
+        if ``N <= max_points``. Always contains ``0``, ``N - 1`` and, per column, the index of
+        the global minimum and maximum.
+
+    Raises
+    ------
+    ValueError
+        If ``max_points < 4`` or ``y`` is not 1-D or 2-D.
+    """
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)):
+        raise ValueError(f"max_points must be an integer >= 4, got {max_points!r}")
+    if max_points < 4:
+        raise ValueError(f"max_points must be an integer >= 4, got {max_points!r}")
+    y = np.asarray(y, dtype=float)
+    if y.ndim == 1:
+        y = y[:, None]
+    if y.ndim != 2:
+        raise ValueError(f"y must have shape (N,) or (N, k), got shape {y.shape}")
+    n = y.shape[0]
+    if n <= max_points:
+        return np.arange(n)
+    n_bins = max_points // 2 - 1
+    size = -(-n // n_bins)  # ceil
+    n_bins = -(-n // size)  # bins actually needed with that size
+    pad = n_bins * size - n
+    # pad the last bin with its own last sample: a repeat can never be a new extreme
+    yp = np.concatenate([y, np.repeat(y[-1:], pad, axis=0)]) if pad else y
+    blocks = yp.reshape(n_bins, size, y.shape[1])
+    start = (np.arange(n_bins) * size)[:, None]
+    # NaN (a diverged run's last sample) is never an extreme; an all-NaN bin keeps its first
+    imin = np.minimum(start + np.argmin(np.where(np.isnan(blocks), np.inf, blocks), axis=1), n - 1)
+    imax = np.minimum(start + np.argmax(np.where(np.isnan(blocks), -np.inf, blocks), axis=1), n - 1)
+    return np.unique(np.concatenate([[0, n - 1], imin.ravel(), imax.ravel()]))
+
+
+def decimate(
+    t: FloatArray, y: FloatArray, max_points: int = MAX_POINTS
+) -> tuple[FloatArray, FloatArray]:
+    """Thin ``(t, y)`` for drawing with a min/max envelope that keeps every spike.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s).
+    y : ndarray, shape (N,)
+        Signal values (any unit).
+    max_points : int
+        At most this many samples are returned.
+
+    Returns
+    -------
+    t_kept, y_kept : ndarray, shape (M,)
+        The kept samples in time order, ``M <= max_points``; the input itself if
+        ``N <= max_points``. The global minimum and maximum of ``y`` are among them.
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 100_001)
+    >>> y = np.sin(40 * t); y[12_345] = 7.0
+    >>> tk, yk = decimate(t, y, 1000)
+    >>> bool(len(tk) <= 1000 and yk.max() == 7.0 and yk.min() == y.min())
+    True
+    """
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1 or np.shape(t) != y.shape:
+        raise ValueError(f"t and y must be 1-D of equal length, got {np.shape(t)} and {y.shape}")
+    idx = decimation_indices(y, max_points)
+    return np.asarray(t, dtype=float)[idx], y[idx]
+
+
+# --------------------------------------------------------------------- switching curve
+def _sig(x: FloatArray, p: float) -> FloatArray:
+    """``sig^p(x) = |x|^p sign(x)``."""
+    return np.abs(x) ** p * np.sign(x)
+
+
+def switching_curve(e1: FloatArray, alpha: float, beta: float, K1: float, K2: float) -> FloatArray:
+    """The ``e2`` on the sliding surface ``s = 0`` of (6) for each ``e1``.
+
+    Solves ``e1 + K1 sig^beta(e1) + K2 sig^alpha(e2) = 0`` for
+    ``e2 = -sig^(1/alpha)((e1 + K1 sig^beta(e1)) / K2)``.
+
+    Parameters
+    ----------
+    e1 : ndarray
+        Position errors (rad).
+    alpha, beta, K1, K2 : float
+        Surface parameters of :class:`~teleopsim.controllers.NFTSMC` or ``ANFTSMC``.
+
+    Returns
+    -------
+    ndarray
+        Velocity errors ``e2`` (rad/s), same shape as ``e1``.
+
+    References
+    ----------
+    Ounissi and Ben Romdhane (2020), eq. (6).
+    """
+    e1 = np.asarray(e1, dtype=float)
+    return -_sig((e1 + K1 * _sig(e1, beta)) / K2, 1.0 / alpha)
+
+
+# --------------------------------------------------------------------- helpers
+@contextmanager
+def _style() -> Iterator[None]:
+    import matplotlib
+
+    with matplotlib.rc_context(_STYLE):
+        yield
+
+
+def _check_arm(arm: str) -> str:
+    if arm not in _ARMS:
+        raise ValueError(f"arm must be 'master' or 'slave', got {arm!r}")
+    return arm
+
+
+def _check_max_points(max_points: int) -> int:
+    decimation_indices(np.zeros(1), max_points)  # validates
+    return max_points
+
+
+def _n_joints(res: SimulationResult) -> int:
+    return int(res.q.shape[2])
+
+
+def _axes_grid(
+    ax: Any, shape: tuple[int, int], row_height: float, sharex: bool = True
+) -> tuple[Figure, NDArray[np.object_], bool]:
+    """``ax`` reshaped to ``shape``, or a new figure with that grid of axes.
+
+    A new figure has no layout engine: :func:`_decorate` places the axes with fixed margins
+    in inches, which looks the same as constrained layout for these figures and halves the
+    time to save them (constrained layout measures every tick label twice per save).
+    """
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        height = _TOP_BASE + 0.95 + row_height * shape[0]
+        fig = Figure(figsize=(_WIDTH, height))
+        axes = fig.subplots(*shape, sharex=sharex, squeeze=False)
+        return fig, axes, True
+    arr = np.asarray(ax, dtype=object)
+    if arr.size != shape[0] * shape[1]:
+        raise ValueError(
+            f"ax must hold {shape[0] * shape[1]} Axes (a {shape[0]} x {shape[1]} grid), "
+            f"got {arr.size}"
+        )
+    return arr.flat[0].figure, arr.reshape(shape), False
+
+
+# margins of a new figure (in): left for tick labels and y label, bottom for the x label
+_LEFT, _RIGHT, _BOTTOM, _TOP_BASE = 0.72, 0.16, 0.46, 0.10
+_TITLE_H, _LEGEND_H, _COLTITLE_H = 0.24, 0.26, 0.20
+
+
+def _decorate(
+    res: SimulationResult,
+    fig: Figure,
+    axes: NDArray[np.object_],
+    created: bool,
+    what: str,
+    title: str | None,
+    *,
+    legend: bool = True,
+    col_titles: bool = False,
+    hspace: float = 0.10,
+    wspace: float = 0.75,
+) -> None:
+    """Title, one legend for the whole figure and fixed margins (in inches) of a new figure.
+
+    On axes given by the caller only the title (if one is passed) and a legend on the first
+    axes are added; their layout is left alone.
+    """
+    if title is None and created:
+        title = f"{res.scenario.id}: {what}"
+        if not res.ok:
+            title += f" [diverged at t = {res.t_fail:.4g} s]"
+    handles: dict[str, Any] = {}
+    if legend:
+        for a in axes.flat:
+            for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+                if h.get_gid() != "payload":
+                    handles.setdefault(lab, h)
+    if not created:
+        if title:
+            fig.suptitle(title)
+        if handles:
+            axes.flat[0].legend(list(handles.values()), list(handles), loc="best")
+        return
+    w, h = fig.get_size_inches()
+    top = _TOP_BASE
+    if title:
+        fig.suptitle(title, y=1.0 - 0.07 / h, va="top")
+        top += _TITLE_H
+    if handles:
+        fig.legend(
+            list(handles.values()),
+            list(handles),
+            loc="upper center",
+            bbox_to_anchor=(0.5, 1.0 - top / h),
+            ncols=min(len(handles), 5),
+            frameon=False,
+            borderaxespad=0.0,
+            columnspacing=1.6,
+        )
+        top += _LEGEND_H
+    if col_titles:
+        top += _COLTITLE_H
+    rows, cols = axes.shape
+    ax_h = (h - top - _BOTTOM - (rows - 1) * hspace) / rows
+    ax_w = (w - _LEFT - _RIGHT - (cols - 1) * wspace) / cols
+    fig.subplots_adjust(
+        left=_LEFT / w,
+        right=1.0 - _RIGHT / w,
+        bottom=_BOTTOM / h,
+        top=1.0 - top / h,
+        hspace=hspace / ax_h,
+        wspace=wspace / ax_w,
+    )
+
+
+def _time_axes(axes: NDArray[np.object_], t: FloatArray) -> None:
+    """Tight time limits on every axes, an x label on the bottom row."""
+    lo, hi = (float(t[0]), float(t[-1])) if len(t) > 1 and t[-1] > t[0] else (0.0, 1.0)
+    for a in axes.flat:
+        a.set_xlim(lo, hi)
+    for a in axes[-1]:
+        a.set_xlabel("$t$ (s)")
+
+
+def _payload_lines(
+    res: SimulationResult, axes: NDArray[np.object_], arms: Sequence[str] = _ARMS
+) -> list[Line2D]:
+    """Dotted vertical lines at the payload instants of ``arms`` on every axes of ``axes``.
+
+    ``axes`` is a (rows, cols) grid; the top axes of each column also gets the text
+    ``"payload"`` next to the line. Payloads after the last sample (a diverged run) are skipped.
+    """
+    t_last = float(res.t[-1]) if len(res.t) else -np.inf
+    out: list[Line2D] = []
+    for p in res.scenario.payload:
+        if p.arm not in arms or p.time > t_last + 1e-12:
+            continue
+        for (r, _c), a in np.ndenumerate(axes):
+            line = a.axvline(
+                p.time,
+                color=_PAYLOAD_COLOR,
+                ls=":",
+                lw=1.0,
+                label="payload",
+                zorder=1.5,
+                gid="payload",
+            )
+            out.append(line)
+            if r == 0:
+                a.text(
+                    p.time,
+                    0.96,
+                    "payload",
+                    transform=a.get_xaxis_transform(),
+                    rotation=90,
+                    ha="right",
+                    va="top",
+                    fontsize=7,
+                    color=_PAYLOAD_COLOR,
+                    gid="payload_label",
+                    zorder=4,
+                    bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8},
+                )
+    return out
+
+
+def _line(a: Axes, t: FloatArray, y: FloatArray, max_points: int, **kw: Any) -> Line2D:
+    tt, yy = decimate(t, y, max_points)
+    (line,) = a.plot(tt, yy, **kw)
+    return line
+
+
+def _span(x: FloatArray) -> tuple[float, float]:
+    """Data limits with a 5 % margin (a unit span around an empty or non-finite signal)."""
+    x = np.asarray(x)[np.isfinite(x)]
+    if len(x) == 0:
+        return -1.0, 1.0
+    lo, hi = float(x.min()), float(x.max())
+    pad = 0.05 * (hi - lo) if hi > lo else max(abs(lo), 1e-3)
+    return lo - pad, hi + pad
+
+
+def _log_limits(a: Axes, band: float | None = None) -> None:
+    """A readable log axis: the data's top, at most 10 decades below it, the band shown."""
+    ys = [
+        np.asarray(ln.get_ydata(), dtype=float)
+        for ln in a.get_lines()
+        if ln.get_gid() not in ("band", "payload")
+    ]
+    ys = [y[np.isfinite(y) & (y > 0)] for y in ys]
+    top = max((float(y.max()) for y in ys if len(y)), default=band or 1.0)
+    low = min((float(y.min()) for y in ys if len(y)), default=top * 1e-3)
+    if band:
+        top, low = max(top, band), min(low, band)
+    top *= 2.0
+    a.set_ylim(max(low / 2.0, top * 1e-10), top)
+    from matplotlib.ticker import NullFormatter
+
+    a.yaxis.set_minor_formatter(NullFormatter())  # decades only: no 2x10^0, 3x10^0 clutter
+
+
+def _mathname(name: str) -> str:
+    """``"m2"`` -> ``"m_{2}"`` for mathtext."""
+    head = name.rstrip("0123456789")
+    tail = name[len(head) :]
+    return f"{head}_{{{tail}}}" if tail else head
+
+
+# --------------------------------------------------------------------- figures
+def plot_positions(
+    res: SimulationResult,
+    arm: str,
+    ax: Any = None,
+    *,
+    joints: Sequence[int] | None = None,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Joint positions of one arm against its reference, one subplot per joint.
+
+    The master is drawn against ``q_md(t)``; the slave against its delayed reference
+    ``q_sd(t)`` and, dashed in the master's colour, the master's undelayed ``q_m(t)``, so that
+    the shift due to the delay is visible.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    arm : {"master", "slave"}
+        Which arm.
+    ax : array of Axes, shape (n, 1), optional
+        Axes to draw into (``n`` joints); a new figure if ``None``.
+    joints : sequence of int, optional
+        The joints (0-based) to draw, one row each; all by default (the paper's Figs. 3-10
+        show one joint per figure).
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (n, 1); ``lines`` with ``"q"``, ``"reference"``, ``"master"``
+        (slave only) and ``"payload"``. Positions in rad, time in s.
+
+    Raises
+    ------
+    ValueError
+        If ``arm`` is not ``"master"`` or ``"slave"``.
+
+    References
+    ----------
+    Ounissi and Ben Romdhane (2020), Figs. 3-10.
+    """
+    _check_arm(arm)
+    _check_max_points(max_points)
+    a_i = _ARMS.index(arm)
+    js = list(range(_n_joints(res))) if joints is None else [int(j) for j in joints]
+    if not js or any(not 0 <= j < _n_joints(res) for j in js):
+        raise ValueError(f"joints must be indices in [0, {_n_joints(res)}), got {joints!r}")
+    n = len(js)
+    if arm == "master":
+        ref_label = "$q_{md}$ (desired)"
+    else:
+        ref = "q_m(t - T)" if res.scenario.channel.reference == "master" else "q_{md}(t - T)"
+        ref_label = f"$q_{{sd}} = {ref}$ (delayed reference)"
+    with _style():
+        fig, axes, created = _axes_grid(ax, (n, 1), 1.45)
+        lines: dict[str, list[Line2D]] = {"q": [], "reference": []}
+        if arm == "slave":
+            lines["master"] = []
+        for r, j in enumerate(js):
+            a = axes[r, 0]
+            lines["reference"].append(
+                _line(
+                    a,
+                    res.t,
+                    res.qr[a_i, :, j],
+                    max_points,
+                    color=_REF_COLOR,
+                    ls=(0, (4, 2)),
+                    lw=1.0,
+                    label=ref_label,
+                    zorder=2.2,
+                )
+            )
+            if arm == "slave":
+                lines["master"].append(
+                    _line(
+                        a,
+                        res.t,
+                        res.q[0, :, j],
+                        max_points,
+                        color=ARM_COLORS["master"],
+                        ls=(0, (6, 2.5)),
+                        lw=0.9,
+                        label="$q_m$ (master, undelayed)",
+                    )
+                )
+            lines["q"].append(
+                _line(
+                    a,
+                    res.t,
+                    res.q[a_i, :, j],
+                    max_points,
+                    color=ARM_COLORS[arm],
+                    lw=1.25,
+                    label=f"$q_{_TAGS[arm]}$ ({arm})",
+                    zorder=2.1,
+                )
+            )
+            a.set_ylabel(f"$q_{j + 1}$ (rad)")
+        lines["payload"] = _payload_lines(res, axes, (arm,))
+        _time_axes(axes, res.t)
+        _decorate(res, fig, axes, created, f"{arm} joint positions", title)
+    return PlotHandles(fig, axes, lines)
+
+
+def plot_errors(
+    res: SimulationResult,
+    ax: Any = None,
+    *,
+    log: bool = False,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Tracking errors of both arms and the master-slave mismatch, one row per joint.
+
+    The left column shows ``e = q_r - q`` of each arm against its own reference (how well its
+    controller works), the right column the mismatch ``q_m(t) - q_s(t)`` (set by the delay,
+    which no local controller removes; SPEC 7). The settling band of the scenario's metrics
+    (``metrics.settling_band``) is drawn as grey dash-dotted lines at ``+-band`` (at ``band``
+    on a log scale).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    ax : array of Axes, shape (n, 2), optional
+        Axes to draw into; a new figure if ``None``.
+    log : bool
+        Draw ``|e|`` on a logarithmic axis instead of ``e`` on a linear one.
+    max_points : int
+        Decimation bound per line (see :func:`decimate`); with ``log`` the envelope is that
+        of ``|e|``.
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (n, 2); ``lines`` with ``"master"``, ``"slave"``, ``"mismatch"``,
+        ``"band"`` and ``"payload"``. Errors in rad, time in s.
+    """
+    _check_max_points(max_points)
+    n = _n_joints(res)
+    band = float(res.scenario.metrics.settling_band)
+    series = (
+        ("master", 0, res.error("master"), ARM_COLORS["master"], "master $e_m = q_{md} - q_m$"),
+        ("slave", 0, res.error("slave"), ARM_COLORS["slave"], "slave $e_s = q_{sd} - q_s$"),
+        ("mismatch", 1, res.mismatch, _MISMATCH_COLOR, "mismatch $q_m - q_s$"),
+    )
+    band_label = f"settling band {band:g} rad" if log else f"settling band $\\pm${band:g} rad"
+    with _style():
+        fig, axes, created = _axes_grid(ax, (n, 2), 1.45)
+        lines: dict[str, list[Line2D]] = {"master": [], "slave": [], "mismatch": [], "band": []}
+        for j in range(n):
+            k = j + 1
+            for name, col, e, color, label in series:
+                y = np.abs(e[:, j]) if log else e[:, j]
+                lines[name].append(
+                    _line(
+                        axes[j, col],
+                        res.t,
+                        y,
+                        max_points,
+                        color=color,
+                        lw=1.0 if name == "master" else 1.1,
+                        label=label,
+                    )
+                )
+            for col in range(2):
+                a = axes[j, col]
+                for lev in (band,) if log else (-band, band):
+                    lines["band"].append(
+                        a.axhline(
+                            lev,
+                            color=_BAND_COLOR,
+                            ls="-.",
+                            lw=0.8,
+                            zorder=1.4,
+                            label=band_label,
+                            gid="band",
+                        )
+                    )
+                if log:
+                    a.set_yscale("log")
+                    _log_limits(a, band)
+            if log:
+                axes[j, 0].set_ylabel(f"$|e_{k}|$ (rad)")
+                axes[j, 1].set_ylabel(f"$|q_{{m{k}}} - q_{{s{k}}}|$ (rad)")
+            else:
+                axes[j, 0].set_ylabel(f"$e_{k}$ (rad)")
+                axes[j, 1].set_ylabel(f"$q_{{m{k}}} - q_{{s{k}}}$ (rad)")
+        axes[0, 0].set_title("tracking error against own reference")
+        axes[0, 1].set_title("master-slave mismatch")
+        lines["payload"] = _payload_lines(res, axes)
+        _time_axes(axes, res.t)
+        _decorate(res, fig, axes, created, "tracking errors and mismatch", title, col_titles=True)
+    return PlotHandles(fig, axes, lines)
+
+
+def _per_arm_grid(
+    res: SimulationResult,
+    data: FloatArray,
+    ax: Any,
+    symbol: str,
+    unit: str,
+    what: str,
+    max_points: int,
+    title: str | None,
+    lw: float,
+    log: bool = False,
+) -> PlotHandles:
+    """Rows = joints, columns = arms, for a (2, N, n) signal."""
+    _check_max_points(max_points)
+    n = _n_joints(res)
+    with _style():
+        fig, axes, created = _axes_grid(ax, (n, 2), 1.45)
+        lines: dict[str, list[Line2D]] = {"master": [], "slave": [], "payload": []}
+        for c, arm in enumerate(_ARMS):
+            tag = _TAGS[arm]
+            kind = res.scenario.arm(arm).controller.kind.upper()
+            axes[0, c].set_title(f"{arm} ({kind})")
+            for j in range(n):
+                a = axes[j, c]
+                y = np.abs(data[c, :, j]) if log else data[c, :, j]
+                lines[arm].append(
+                    _line(a, res.t, y, max_points, color=ARM_COLORS[arm], lw=lw, label=arm)
+                )
+                sym = f"{symbol}_{{{tag}{j + 1}}}"
+                sym = f"|{sym}|" if log else sym
+                a.set_ylabel(f"${sym}$ ({unit})")
+                if log:
+                    a.set_yscale("log")
+                    _log_limits(a)
+            lines["payload"] += _payload_lines(res, axes[:, c : c + 1], (arm,))
+        _time_axes(axes, res.t)
+        _decorate(res, fig, axes, created, what, title, legend=False, col_titles=True)
+    return PlotHandles(fig, axes, lines)
+
+
+def plot_sliding(
+    res: SimulationResult,
+    ax: Any = None,
+    *,
+    log: bool = False,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Sliding variables ``s`` per arm (columns) and joint (rows).
+
+    ``s = e1 + K1 sig^beta(e1) + K2 sig^alpha(e2)`` (6) for NFTSMC and ANFTSMC, ``e2 + lam e1``
+    for the boundary-layer SMC. ``s`` of (6) carries the unit of ``e1`` (rad).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    ax : array of Axes, shape (n, 2), optional
+        Axes to draw into; a new figure if ``None``.
+    log : bool
+        Draw ``|s|`` on a logarithmic axis.
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (n, 2); ``lines`` with ``"master"``, ``"slave"`` and ``"payload"``.
+    """
+    return _per_arm_grid(
+        res, res.s, ax, "s", "rad", "sliding variables", max_points, title, 1.0, log
+    )
+
+
+def plot_torques(
+    res: SimulationResult,
+    ax: Any = None,
+    *,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Control torques ``u`` (N m) per arm (columns) and joint (rows).
+
+    Chattering shows as a solid band: the min/max envelope of :func:`decimate` keeps every
+    spike of a switching torque.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    ax : array of Axes, shape (n, 2), optional
+        Axes to draw into; a new figure if ``None``.
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (n, 2); ``lines`` with ``"master"``, ``"slave"`` and ``"payload"``.
+    """
+    return _per_arm_grid(res, res.u, ax, "u", "N m", "control torques", max_points, title, 0.7)
+
+
+def plot_phase(
+    res: SimulationResult,
+    arm: str,
+    ax: Any = None,
+    *,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Phase plane ``(e1, e2)`` of one arm, one subplot per joint.
+
+    ``e1 = q_r - q`` (rad) and ``e2 = q_r' - q'`` (rad/s) against the arm's own reference. For
+    NFTSMC and ANFTSMC the switching curve ``s = 0`` of (6) is drawn too
+    (:func:`switching_curve` with the arm's ``alpha, beta, K1, K2``), over the range of the
+    data's ``e1``. A circle marks the start of the trajectory, a cross its end. The axis
+    limits are those of the trajectory (5 % margin).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    arm : {"master", "slave"}
+        Which arm.
+    ax : array of Axes, shape (1, n), optional
+        Axes to draw into; a new figure if ``None``.
+    max_points : int
+        Bound on the points of each drawn trajectory: the union of the min/max envelopes
+        of ``e1`` and of ``e2`` (``max_points // 2`` each) is drawn, so the curve keeps the
+        extremes of both coordinates.
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (1, n); ``lines`` with ``"trajectory"`` and, for NFTSMC/ANFTSMC,
+        ``"switching_curve"`` (one line per joint, its points on ``s = 0``).
+
+    Raises
+    ------
+    ValueError
+        If ``arm`` is not ``"master"`` or ``"slave"``.
+
+    References
+    ----------
+    Ounissi and Ben Romdhane (2020), eq. (6).
+    """
+    _check_arm(arm)
+    _check_max_points(max_points)
+    a_i = _ARMS.index(arm)
+    n = _n_joints(res)
+    ctrl = res.scenario.arm(arm).controller
+    has_surface = ctrl.kind in ("nftsmc", "anftsmc")
+    e1_all = res.error(arm)
+    e2_all = res.dqr[a_i] - res.dq[a_i]
+    color = ARM_COLORS[arm]
+    with _style():
+        fig, axes, created = _axes_grid(ax, (1, n), 2.6, sharex=False)
+        lines: dict[str, list[Line2D]] = {"trajectory": []}
+        if has_surface:
+            lines["switching_curve"] = []
+        for j in range(n):
+            a = axes[0, j]
+            e1, e2 = e1_all[:, j], e2_all[:, j]
+            idx = decimation_indices(np.column_stack([e1, e2]), max(4, max_points // 2))
+            (tr,) = a.plot(e1[idx], e2[idx], color=color, lw=0.9, label="trajectory")
+            lines["trajectory"].append(tr)
+            if len(e1):
+                a.plot(
+                    e1[0],
+                    e2[0],
+                    "o",
+                    ms=4.5,
+                    mfc="white",
+                    mec=color,
+                    mew=1.0,
+                    label=f"start ($t$ = {res.t[0]:g} s)",
+                    zorder=3,
+                )
+                a.plot(
+                    e1[-1],
+                    e2[-1],
+                    "x",
+                    ms=5.5,
+                    color="black",
+                    mew=1.1,
+                    label=f"end ($t$ = {res.t[-1]:g} s)",
+                    zorder=3,
+                )
+            x_lo, x_hi = _span(e1)
+            y_lo, y_hi = _span(e2)
+            if has_surface:
+                reach = 1.05 * max(abs(x_lo), abs(x_hi))
+                u = np.linspace(0.0, 1.0, 601) ** 3  # dense near e1 = 0: the curve is vertical
+                c1 = reach * np.concatenate([-u[:0:-1], u])  # symmetric, through 0 exactly
+                c2 = switching_curve(c1, ctrl.alpha, ctrl.beta, ctrl.K1, ctrl.K2)  # type: ignore[attr-defined]
+                (sc,) = a.plot(
+                    c1,
+                    c2,
+                    color=_REF_COLOR,
+                    ls=(0, (4, 2)),
+                    lw=0.9,
+                    label="switching curve $s = 0$",
+                    zorder=2.5,
+                    gid="switching_curve",
+                )
+                lines["switching_curve"].append(sc)
+            a.set_xlim(x_lo, x_hi)
+            a.set_ylim(y_lo, y_hi)
+            a.axhline(0.0, color="0.6", lw=0.5, zorder=1)
+            a.axvline(0.0, color="0.6", lw=0.5, zorder=1)
+            a.set_xlabel(f"$e_{{1,{j + 1}}}$ (rad)")
+            a.set_ylabel(f"$e_{{2,{j + 1}}}$ (rad/s)")
+            a.set_title(f"joint {j + 1}")
+        _decorate(
+            res,
+            fig,
+            axes,
+            created,
+            f"{arm} phase plane ({ctrl.kind.upper()})",
+            title,
+            col_titles=True,
+        )
+    return PlotHandles(fig, axes, lines)
+
+
+_ESTIMATE_UNITS = ("rad/s$^2$", "1/s$^2$", "1/rad")
+
+
+def plot_estimates(
+    res: SimulationResult,
+    ax: Any = None,
+    *,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles | None:
+    """Adaptive estimates ``c0_hat, c1_hat, c2_hat`` of (26), one row each, both arms overlaid.
+
+    Only arms whose controller has a state (``controller.state_dim > 0``, i.e. ANFTSMC) are
+    drawn. The estimates make up ``rho_hat = a + c0_hat + c1_hat ||q|| + c2_hat ||q'||^2``,
+    which multiplies ``M0 sign(s)`` in (16) and is thus an acceleration: ``c0_hat`` is in
+    rad/s^2, ``c1_hat`` in 1/s^2 and ``c2_hat`` in 1/rad.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    ax : array of Axes, shape (k, 1), optional
+        Axes to draw into, ``k`` the largest ``state_dim``; a new figure if ``None``.
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles or None
+        ``None`` if neither arm is adaptive; otherwise ``axes`` of shape (k, 1) and ``lines``
+        with ``"master"`` and/or ``"slave"``, and ``"payload"``.
+    """
+    _check_max_points(max_points)
+    arms = [arm for arm in _ARMS if res.scenario.arm(arm).controller.state_dim > 0]
+    if not arms:
+        return None
+    k = max(res.scenario.arm(arm).controller.state_dim for arm in arms)
+    with _style():
+        fig, axes, created = _axes_grid(ax, (k, 1), 1.2)
+        lines: dict[str, list[Line2D]] = {arm: [] for arm in arms}
+        for arm in arms:
+            a_i = _ARMS.index(arm)
+            for r in range(res.scenario.arm(arm).controller.state_dim):
+                lines[arm].append(
+                    _line(
+                        axes[r, 0],
+                        res.t,
+                        res.chat[a_i, :, r],
+                        max_points,
+                        color=ARM_COLORS[arm],
+                        lw=1.2,
+                        label=arm,
+                    )
+                )
+        for r in range(k):
+            unit = f" ({_ESTIMATE_UNITS[r]})" if r < len(_ESTIMATE_UNITS) else ""
+            axes[r, 0].set_ylabel(f"$\\hat{{c}}_{r}${unit}")
+        lines["payload"] = _payload_lines(res, axes, arms)
+        _time_axes(axes, res.t)
+        _decorate(res, fig, axes, created, "adaptive estimates", title)
+    return PlotHandles(fig, axes, lines)
+
+
+def plot_delay_and_masses(
+    res: SimulationResult,
+    ax: Any = None,
+    *,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """The channel delay ``T(t)`` (s) and the true masses (kg) of both arms.
+
+    The top row is ``T(t)``; then one row per mass of the model (``m1``, ``m2`` for the
+    two-link arm), master and slave overlaid. The true masses include the mass uncertainty
+    and any payload (a step in the tip mass); cf. the paper's Fig. 2.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    ax : array of Axes, shape (1 + n_masses, 1), optional
+        Axes to draw into; a new figure if ``None``.
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+    title : str, optional
+        Figure title; by default (new figures only) the scenario id and what is shown.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` of shape (1 + n_masses, 1); ``lines`` with ``"delay"``, ``"master"``,
+        ``"slave"`` and ``"payload"``.
+    """
+    _check_max_points(max_points)
+    nm = int(res.mass.shape[2])
+    names = tuple(getattr(res.scenario.master.model, "mass_names", ()))
+    if len(names) != nm:
+        names = tuple(f"m{k + 1}" for k in range(nm))
+    with _style():
+        fig, axes, created = _axes_grid(ax, (1 + nm, 1), 1.2)
+        lines: dict[str, list[Line2D]] = {"delay": [], "master": [], "slave": []}
+        lines["delay"].append(
+            _line(
+                axes[0, 0],
+                res.t,
+                res.delay,
+                max_points,
+                color=_REF_COLOR,
+                lw=1.2,
+                label="delay $T(t)$",
+            )
+        )
+        axes[0, 0].set_ylabel("$T$ (s)")
+        for r in range(nm):
+            a = axes[1 + r, 0]
+            for a_i, arm in enumerate(_ARMS):
+                lines[arm].append(
+                    _line(
+                        a,
+                        res.t,
+                        res.mass[a_i, :, r],
+                        max_points,
+                        color=ARM_COLORS[arm],
+                        lw=1.25 if arm == "master" else 1.1,
+                        ls="-" if arm == "master" else (0, (4, 1.5)),
+                        label=arm,
+                    )
+                )
+            a.set_ylabel(f"${_mathname(names[r])}$ (kg)")
+        lines["payload"] = _payload_lines(res, axes)
+        _time_axes(axes, res.t)
+        _decorate(res, fig, axes, created, "channel delay and true masses", title)
+    return PlotHandles(fig, axes, lines)
+
+
+# --------------------------------------------------------------------- writing files
+def save_figures(
+    res: SimulationResult,
+    outdir: str | Path,
+    formats: Sequence[str] = ("png",),
+    dpi: float = 110,
+    *,
+    log_errors: bool = True,
+    max_points: int = MAX_POINTS,
+) -> list[Path]:
+    """Write every figure of the run into ``outdir``.
+
+    The files are ``positions_master``, ``positions_slave``, ``errors``, ``sliding``,
+    ``phase_master``, ``phase_slave``, ``torques``, ``estimates`` (only if an arm is adaptive)
+    and ``delay_masses``, each in every one of ``formats``. Titles carry the scenario id.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        The run.
+    outdir : str or Path
+        Directory, created if missing; existing files of the same names are overwritten.
+    formats : sequence of str
+        File extensions matplotlib can write (``"png"``, ``"pdf"``, ``"svg"``, ...).
+    dpi : float
+        Resolution of raster formats (dots per inch), > 0.
+    log_errors : bool
+        Draw ``errors`` with a logarithmic ``|e|`` axis (the default: finite-time convergence
+        and the settling band are then visible next to the initial error of several rad).
+    max_points : int
+        Decimation bound per line (see :func:`decimate`).
+
+    Returns
+    -------
+    list of Path
+        The files written, in the order above, formats innermost.
+
+    Raises
+    ------
+    ValueError
+        If a format is not supported, ``formats`` is empty or ``dpi`` is not positive.
+
+    Examples
+    --------
+    >>> import tempfile, teleopsim as ts
+    >>> res = ts.simulate(ts.load_scenario("paper-anftsmc-v1", simulation__t_end=1.0))
+    >>> paths = save_figures(res, tempfile.mkdtemp())
+    >>> [p.name for p in paths][:2]
+    ['positions_master.png', 'positions_slave.png']
+    """
+    from matplotlib.figure import Figure
+
+    if isinstance(formats, str):
+        formats = (formats,)
+    fmts = [str(f).lower().lstrip(".") for f in formats]
+    if not fmts:
+        raise ValueError("formats must name at least one file format, got an empty sequence")
+    supported = Figure().canvas.get_supported_filetypes()
+    bad = [f for f in fmts if f not in supported]
+    if bad:
+        raise ValueError(
+            f"formats must be among {', '.join(sorted(supported))}; got unsupported {bad}"
+        )
+    if not (isinstance(dpi, (int, float)) and not isinstance(dpi, bool) and dpi > 0):
+        raise ValueError(f"dpi must be a positive number, got {dpi!r}")
+    _check_max_points(max_points)
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+
+    mp = {"max_points": max_points}
+    makers: list[tuple[str, Callable[[], PlotHandles | None]]] = [
+        ("positions_master", lambda: plot_positions(res, "master", **mp)),
+        ("positions_slave", lambda: plot_positions(res, "slave", **mp)),
+        ("errors", lambda: plot_errors(res, log=log_errors, **mp)),
+        ("sliding", lambda: plot_sliding(res, **mp)),
+        ("phase_master", lambda: plot_phase(res, "master", **mp)),
+        ("phase_slave", lambda: plot_phase(res, "slave", **mp)),
+        ("torques", lambda: plot_torques(res, **mp)),
+        ("estimates", lambda: plot_estimates(res, **mp)),
+        ("delay_masses", lambda: plot_delay_and_masses(res, **mp)),
+    ]
+    written: list[Path] = []
+    with _style():
+        for name, make in makers:
+            handles = make()
+            if handles is None:
+                continue
+            for fmt in fmts:
+                path = out / f"{name}.{fmt}"
+                handles.figure.savefig(path, format=fmt, dpi=dpi)
+                written.append(path)
+    return written
+
+
+# --------------------------------------------------------------------- report figures
+def _simple_figure(rows: int, cols: int, height: float) -> tuple[Figure, NDArray[np.object_]]:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(_WIDTH, height), layout="constrained")
+    return fig, fig.subplots(rows, cols, squeeze=False)
+
+
+def plot_error_comparison(
+    series: dict[str, SimulationResult],
+    arm: str = "slave",
+    *,
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+) -> PlotHandles:
+    """Tracking error norm ``||e(t)||`` (rad, log scale) of ``arm`` for several runs.
+
+    Parameters
+    ----------
+    series : dict of str to SimulationResult
+        Runs by label, e.g. one per controller on the same scenario.
+    arm : {"master", "slave"}
+        Which arm's error against its own reference.
+    """
+    _check_arm(arm)
+    colors = ["#1f5fa8", "#c8302c", "#2e7d32", "#ef6c00", "#6a3d9a", "#00838f"]
+    with _style():
+        fig, axes = _simple_figure(1, 1, 3.0)
+        a = axes[0, 0]
+        lines: dict[str, list[Line2D]] = {"runs": []}
+        band = None
+        for k, (label, res) in enumerate(series.items()):
+            e = np.sqrt(np.sum(res.error(arm) ** 2, axis=1))
+            lines["runs"].append(
+                _line(
+                    a,
+                    res.t,
+                    np.maximum(e, 1e-12),
+                    max_points,
+                    color=colors[k % len(colors)],
+                    lw=0.9,
+                    label=label,
+                )
+            )
+            band = res.scenario.metrics.settling_band
+        if band is not None:
+            lines["band"] = [
+                a.axhline(band, color=_BAND_COLOR, ls="--", lw=0.8, label="settling band")
+            ]
+        a.set_yscale("log")
+        a.set_xlabel("$t$ (s)")
+        a.set_ylabel(f"$\\|e_{_TAGS[arm]}\\|$ (rad)")
+        a.legend(loc="upper right", ncols=3)
+        a.set_title(title or f"{arm}'s tracking error against its own reference")
+    return PlotHandles(fig, axes, lines)
+
+
+_STUDY_METRICS = (
+    ("settling", "settling time (s)"),
+    ("late_rms", "late RMS error (rad)"),
+    ("chattering_late", "late chattering (N m/s)"),
+)
+
+
+def plot_study_axis(axis: dict[str, Any], *, title: str | None = None) -> PlotHandles:
+    """One study axis (``summary.json["study"]["axes"][name]``): metrics against the value.
+
+    Columns: settling time, late RMS error, late chattering; a line per scenario and arm.
+    Categorical values (strings) are placed at equal spacing. A settling time that never
+    happened, or a diverged run, is drawn as a cross at the top of the axes.
+    """
+    rows = axis["rows"]
+    values = []
+    for r in rows:
+        if r["value"] not in values:
+            values.append(r["value"])
+    numeric = all(isinstance(v, (int, float)) for v in values)
+    xpos = {v: (float(v) if numeric else float(i)) for i, v in enumerate(values)}
+    with _style():
+        fig, axes = _simple_figure(1, 3, 2.6)
+        lines: dict[str, list[Line2D]] = {"data": []}
+        scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+        for c, (key, label) in enumerate(_STUDY_METRICS):
+            a = axes[0, c]
+            for si, sid in enumerate(scenarios):
+                for arm in _ARMS:
+                    pts = [
+                        (xpos[r["value"]], r.get(f"{key}_{arm}"))
+                        for r in rows
+                        if r["scenario"] == sid
+                    ]
+                    x = np.array([p[0] for p in pts])
+                    y = np.array([np.nan if (p[1] is None) else p[1] for p in pts], dtype=float)
+                    ls = "-" if si == 0 else "--"
+                    mk = "o" if arm == "master" else "s"
+                    (ln,) = a.plot(
+                        x, y, ls=ls, marker=mk, ms=3.5, color=ARM_COLORS[arm], label=f"{sid}, {arm}"
+                    )
+                    lines["data"].append(ln)
+                    miss = ~np.isfinite(y)
+                    if np.any(miss):
+                        a.plot(
+                            x[miss],
+                            np.ones(miss.sum()),
+                            "x",
+                            color=ARM_COLORS[arm],
+                            transform=a.get_xaxis_transform(),
+                            clip_on=False,
+                        )
+            a.set_ylabel(label)
+            a.set_xlabel(axis["label"])
+            if key != "settling":
+                a.set_yscale("log")
+            if numeric and all(v > 0 for v in values) and max(values) / min(values) > 20:
+                a.set_xscale("log")
+            if not numeric:
+                a.set_xticks(
+                    [xpos[v] for v in values], [str(v) for v in values], rotation=20, fontsize=7
+                )
+        axes[0, 0].legend(loc="best", fontsize=6.5)
+        fig.suptitle(title or f"study: {axis['label']} (default {axis['default']})")
+    return PlotHandles(fig, axes, lines)
+
+
+def plot_drift(
+    traces: dict[str, dict[str, list[float]]], *, title: str | None = None
+) -> PlotHandles:
+    """The slave's ``c0_hat(t)`` under the literal adaptive law and each remedy (log scale)."""
+    colors = ["black", "0.5", "#1f5fa8", "#2e7d32", "#ef6c00", "#c8302c", "#6a3d9a"]
+    with _style():
+        fig, axes = _simple_figure(1, 1, 3.0)
+        a = axes[0, 0]
+        lines: dict[str, list[Line2D]] = {"cases": []}
+        for k, (label, tr) in enumerate(traces.items()):
+            (ln,) = a.plot(
+                tr["t"],
+                np.maximum(np.asarray(tr["c0_slave"]), 1e-3),
+                color=colors[k % len(colors)],
+                lw=1.0,
+                label=label,
+            )
+            lines["cases"].append(ln)
+        a.set_yscale("log")
+        a.set_xlabel("$t$ (s)")
+        a.set_ylabel(r"slave $\hat c_0$ (rad/s$^2$)")
+        a.legend(loc="lower right", ncols=2)
+        a.set_title(title or "drift of the adaptive estimate and its remedies")
+    return PlotHandles(fig, axes, lines)

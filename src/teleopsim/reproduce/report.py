@@ -1,0 +1,360 @@
+"""The self-contained HTML report of ``teleopsim reproduce`` and its figures (PNG and PDF)."""
+
+from __future__ import annotations
+
+import base64
+import html
+from pathlib import Path
+from typing import Any
+
+from teleopsim.sim.result import SimulationResult
+
+__all__ = ["FIGURE_LIST", "write_report"]
+
+# (file stem, caption): the paper's figures in its order, then the signals its text discusses
+FIGURE_LIST: list[tuple[str, str]] = [
+    (
+        "fig02_mass_uncertainty",
+        "Fig. 2: mass uncertainty: true masses of both arms (kg), payload at 5 s, and the delay "
+        "T(t) = 1 - 0.5 exp(-0.5 t) (s)",
+    ),
+    ("fig03_nftsmc_master_q1", "Fig. 3: tracking of the master's first joint by the NFTSMC"),
+    ("fig04_nftsmc_master_q2", "Fig. 4: tracking of the master's second joint by the NFTSMC"),
+    ("fig05_nftsmc_slave_q1", "Fig. 5: tracking of the slave's first joint by the NFTSMC"),
+    ("fig06_nftsmc_slave_q2", "Fig. 6: tracking of the slave's second joint by the NFTSMC"),
+    ("fig07_anftsmc_master_q1", "Fig. 7: tracking of the master's first joint by the ANFTSMC"),
+    ("fig08_anftsmc_master_q2", "Fig. 8: tracking of the master's second joint by the ANFTSMC"),
+    ("fig09_anftsmc_slave_q1", "Fig. 9: tracking of the slave's first joint by the ANFTSMC"),
+    ("fig10_anftsmc_slave_q2", "Fig. 10: tracking of the slave's second joint by the ANFTSMC"),
+]
+for _c in ("nftsmc", "anftsmc"):
+    _n = _c.upper()
+    FIGURE_LIST += [
+        (f"{_c}_errors", f"{_n}: tracking errors of both arms and the master-slave mismatch"),
+        (f"{_c}_sliding", f"{_n}: sliding variables"),
+        (f"{_c}_phase_master", f"{_n}: phase plane (e1, e2) of the master, switching curve s = 0"),
+        (f"{_c}_phase_slave", f"{_n}: phase plane (e1, e2) of the slave, switching curve s = 0"),
+        (f"{_c}_torques", f"{_n}: control torques"),
+    ]
+FIGURE_LIST += [
+    ("anftsmc_estimates", "ANFTSMC: adaptive estimates c0_hat, c1_hat, c2_hat"),
+    ("baselines_slave_error", "All controllers: slave's tracking error norm (log scale)"),
+]
+
+
+def _fig_paths(outdir: Path, stem: str) -> tuple[Path, Path]:
+    return outdir / f"{stem}.png", outdir / f"{stem}.pdf"
+
+
+def _save(fig: Any, figdir: Path, stem: str, written: dict[str, Path]) -> None:
+    png, pdf = _fig_paths(figdir, stem)
+    fig.savefig(png, dpi=110)
+    fig.savefig(pdf)
+    written[stem] = png
+
+
+def make_figures(
+    figdir: Path,
+    results: dict[str, SimulationResult],
+    traces: dict[str, Any],
+    study: dict[str, Any] | None,
+) -> dict[str, Path]:
+    """Write every figure of the report as PNG and PDF; returns stem -> PNG path."""
+    from teleopsim import plots
+
+    figdir.mkdir(parents=True, exist_ok=True)
+    written: dict[str, Path] = {}
+    nft = results["paper-nftsmc-v1/zoh"]
+    anft = results["paper-anftsmc-v1/zoh"]
+    _save(plots.plot_delay_and_masses(anft).figure, figdir, "fig02_mass_uncertainty", written)
+    k = 3
+    for key, res in (("nftsmc", nft), ("anftsmc", anft)):
+        for arm in ("master", "slave"):
+            for j in (0, 1):
+                stem = f"fig{k:02d}_{key}_{arm}_q{j + 1}"
+                fig = plots.plot_positions(res, arm, joints=[j]).figure
+                _save(fig, figdir, stem, written)
+                k += 1
+    for key, res in (("nftsmc", nft), ("anftsmc", anft)):
+        _save(plots.plot_errors(res, log=True).figure, figdir, f"{key}_errors", written)
+        _save(plots.plot_sliding(res).figure, figdir, f"{key}_sliding", written)
+        for arm in ("master", "slave"):
+            _save(plots.plot_phase(res, arm).figure, figdir, f"{key}_phase_{arm}", written)
+        _save(plots.plot_torques(res).figure, figdir, f"{key}_torques", written)
+    est = plots.plot_estimates(anft)
+    if est is not None:
+        _save(est.figure, figdir, "anftsmc_estimates", written)
+    series = {
+        name: results[f"{sid}/zoh"]
+        for name, sid in (
+            ("NFTSMC", "paper-nftsmc-v1"),
+            ("ANFTSMC", "paper-anftsmc-v1"),
+            ("PD + gravity", "paper-pd-v1"),
+            ("computed torque", "paper-ctc-v1"),
+            ("SMC, boundary layer", "paper-smc-v1"),
+        )
+        if f"{sid}/zoh" in results
+    }
+    _save(
+        plots.plot_error_comparison(series, "slave").figure,
+        figdir,
+        "baselines_slave_error",
+        written,
+    )
+    if study:
+        for name, axis in study["axes"].items():
+            _save(plots.plot_study_axis(axis).figure, figdir, f"study_{name}", written)
+        if traces:
+            _save(plots.plot_drift(traces).figure, figdir, "study_drift", written)
+    return written
+
+
+# ---------------------------------------------------------------------------------- HTML
+def _img(path: Path, caption: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return (
+        f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+    )
+
+
+def _num(x: Any, spec: str = ".3g", unit: str = "") -> str:
+    if x is None:
+        return "never"
+    if isinstance(x, float):
+        return format(x, spec) + (f" {unit}" if unit else "")
+    return html.escape(str(x))
+
+
+def _table(headers: list[str], rows: list[list[str]], cls: str = "") -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
+    body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in r) + "</tr>" for r in rows)
+    return f'<table class="{cls}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _verdict(holds: bool) -> str:
+    return '<span class="ok">holds</span>' if holds else '<span class="no">does not hold</span>'
+
+
+def _claims_html(summary: dict[str, Any]) -> str:
+    zoh = summary["claims"]["zoh"]
+    cont = {c["id"]: c for c in summary["claims"]["continuous"]}
+    rows = []
+    for c in zoh:
+        k = cont.get(c["id"])
+        rows.append(
+            [
+                html.escape(c["claim"]) + f"<br><small>{html.escape(c['where'])}; rule: "
+                f"{html.escape(c['rule'])}</small>",
+                html.escape(c["measured"]),
+                _verdict(c["holds"]),
+                html.escape(k["measured"]) if k else "",
+                _verdict(k["holds"]) if k else "",
+            ]
+        )
+    changed = [c["claim"] for c in zoh if c["id"] in cont and cont[c["id"]]["holds"] != c["holds"]]
+    note = (
+        "<p>The controller mode changes no verdict.</p>"
+        if not changed
+        else "<p>The controller mode changes the verdict of: "
+        + "; ".join(html.escape(x) for x in changed)
+        + ".</p>"
+    )
+    return (
+        _table(
+            ["claim", "measured (zoh, Tc = 1 ms)", "verdict", "measured (continuous)", "verdict"],
+            rows,
+            "claims",
+        )
+        + note
+    )
+
+
+def _comparison_html(summary: dict[str, Any]) -> str:
+    rows = [
+        [
+            html.escape(r["controller"]),
+            _num(r["settling_master"], ".3g", "s"),
+            _num(r["settling_slave"], ".3g", "s"),
+            _num(r["late_rms_master"], ".2e"),
+            _num(r["late_rms_slave"], ".2e"),
+            _num(r["chattering_late_slave"], ".3g"),
+            _num(r["effort_slave"], ".3g"),
+            _num(r["mismatch_late_rms"], ".3f"),
+        ]
+        for r in summary["comparison"]
+    ]
+    return _table(
+        [
+            "controller",
+            "settling master",
+            "settling slave",
+            "late RMS master (rad)",
+            "late RMS slave (rad)",
+            "late chattering slave (N m/s)",
+            "effort slave (N² m² s)",
+            "late RMS q_m - q_s (rad)",
+        ],
+        rows,
+    )
+
+
+def _study_html(study: dict[str, Any], figs: dict[str, Path]) -> str:
+    parts = []
+    for name, axis in study["axes"].items():
+        rows = []
+        for r in axis["rows"]:
+            val = r["value"]
+            mark = " (default)" if val == axis["default"] else ""
+            rows.append(
+                [
+                    html.escape(r["scenario"]),
+                    html.escape(f"{val}{mark}"),
+                    html.escape(r["status"]),
+                    _num(r["settling_master"], ".3g", "s"),
+                    _num(r["settling_slave"], ".3g", "s"),
+                    _num(r["late_rms_master"], ".2e"),
+                    _num(r["late_rms_slave"], ".2e"),
+                    _num(r["chattering_late_slave"], ".3g"),
+                    _num(r.get("c0_final_slave"), ".3g"),
+                    _num(r.get("c0_drift_slave"), ".3g"),
+                ]
+            )
+        parts.append(f"<h3>{html.escape(axis['label'])}</h3>")
+        if axis.get("note"):
+            parts.append(f"<p>{html.escape(axis['note'])}</p>")
+        parts.append(
+            _table(
+                [
+                    "scenario",
+                    "value",
+                    "status",
+                    "settling master",
+                    "settling slave",
+                    "late RMS master",
+                    "late RMS slave",
+                    "late chattering slave",
+                    "c0_hat(end) slave",
+                    "c0_hat drift (1/s)",
+                ],
+                rows,
+            )
+        )
+        if f"study_{name}" in figs:
+            parts.append(_img(figs[f"study_{name}"], axis["label"]))
+    d = study["drift"]
+    rows = [
+        [
+            html.escape(r["case"]),
+            html.escape(r["status"]),
+            _num(r["late_rms_master"], ".2e"),
+            _num(r["late_rms_slave"], ".2e"),
+            _num(r["chattering_late_slave"], ".3g"),
+            _num(r.get("c0_final_slave"), ".4g"),
+            _num(r.get("c0_drift_slave"), ".3g"),
+        ]
+        for r in d["rows"]
+    ]
+    parts.append(
+        f"<h3>Drift of the literal adaptive law over {d['horizon']:g} s, and its remedies</h3>"
+    )
+    parts.append(
+        _table(
+            [
+                "case",
+                "status",
+                f"late RMS master (last {d['late_window']:g} s)",
+                "late RMS slave",
+                "late chattering slave",
+                "c0_hat(end) slave",
+                "c0_hat drift slave (1/s)",
+            ],
+            rows,
+        )
+    )
+    if "study_drift" in figs:
+        parts.append(_img(figs["study_drift"], "slave's c0_hat under each remedy"))
+    return "\n".join(parts)
+
+
+def _defaults_html(summary: dict[str, Any]) -> str:
+    sc = summary["defaults"]["paper-anftsmc-v1"]
+    c = sc["slave"]["controller"]
+    nf = summary["defaults"]["paper-nftsmc-v1"]["slave"]["controller"]
+    sim = sc["simulation"]
+    rows = [
+        ["K (both controllers)", f"{nf['K']:g}", "reaching gain of (9)/(16)"],
+        ["a", f"{c['a']:g}", "constant of (16)"],
+        [
+            "gamma_0, gamma_1, gamma_2",
+            f"{c['gamma_0']:g}, {c['gamma_1']:g}, {c['gamma_2']:g}",
+            "adaptation rates of (26)",
+        ],
+        [
+            "c0_hat(0), c1_hat(0), c2_hat(0)",
+            f"{c['c0_init']:g}, {c['c1_init']:g}, {c['c2_init']:g}",
+            "initial estimates",
+        ],
+        ["control period", f"{sim['control_period']:g} s", "zero-order hold"],
+        [
+            "integrator",
+            f"{sim['integrator']}, {sim['substeps']} step(s) per period",
+            f"controller mode {sim['controller_mode']}",
+        ],
+        ["horizon", f"{sim['t_end']:g} s", ""],
+        ["drift remedies", "all off", "the paper's literal law"],
+    ]
+    return _table(["parameter", "default", "role"], [[html.escape(x) for x in r] for r in rows])
+
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1200px;
+margin:2em auto;padding:0 1em;color:#222;line-height:1.45}
+h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:1em 0;font-size:.9em}
+th,td{border:1px solid #ccc;padding:.3em .5em;vertical-align:top;text-align:left}
+th{background:#f3f3f3}.ok{color:#166534;font-weight:600}.no{color:#b91c1c;font-weight:600}
+figure{margin:1.5em 0}figure img{max-width:100%;border:1px solid #eee}
+figcaption{font-size:.9em;color:#555}small{color:#666}
+"""
+
+
+def write_report(
+    out: Path,
+    summary: dict[str, Any],
+    results: dict[str, SimulationResult],
+    traces: dict[str, Any],
+) -> Path:
+    """Write the figures and ``report.html``; returns the report's path."""
+    figs = make_figures(out / "figures", results, traces, summary.get("study"))
+    missing = [stem for stem, _ in FIGURE_LIST if stem not in figs]
+    if missing:  # pragma: no cover - make_figures writes the whole list
+        raise RuntimeError(f"figures not written: {missing}")
+    parts = [
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
+        "<title>teleopsim: reproduction of Ounissi and Ben Romdhane (2020)</title>",
+        f"<style>{_CSS}</style></head><body>",
+        "<h1>Adaptive finite-time control of master-slave manipulators with time-varying "
+        "delay: reproduction</h1>",
+        "<p>Every number below is measured by teleopsim from the scenarios "
+        "<code>paper-nftsmc-v1</code> and <code>paper-anftsmc-v1</code> and is also in "
+        "<code>summary.json</code>. Verdicts are computed from the numbers by the rules "
+        "shown; thresholds are in <code>summary.json</code> under <code>thresholds</code>.</p>",
+        "<h2>The paper's claims</h2>",
+        _claims_html(summary),
+        "<h2>Defaults chosen for what the paper left out</h2>",
+        _defaults_html(summary),
+        "<p>The study below shows how each was chosen.</p>",
+        "<h2>Figures</h2>",
+    ]
+    parts += [_img(figs[stem], cap) for stem, cap in FIGURE_LIST]
+    parts += ["<h2>Baselines on the same scenario (zoh, Tc = 1 ms)</h2>", _comparison_html(summary)]
+    if "study" in summary:
+        parts += [
+            "<h2>Study of the unspecified parameters</h2>",
+            _study_html(summary["study"], figs),
+        ]
+    parts.append("</body></html>")
+    path = out / "report.html"
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path

@@ -1,0 +1,163 @@
+"""``teleopsim reproduce``: figures, summary, claims computed from numbers, the HTML report."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from teleopsim import cli
+from teleopsim.reproduce.claims import Thresholds, best_lag, evaluate_claims
+from teleopsim.reproduce.report import FIGURE_LIST
+from teleopsim.reproduce.run import reproduce
+from teleopsim.reproduce.study import StudyAxis, _both, run_study
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    reproduce(out, study=False)
+    return out
+
+
+def test_every_figure_exists_in_png_and_pdf(report_dir):
+    for stem, _caption in FIGURE_LIST:
+        png = report_dir / "figures" / f"{stem}.png"
+        pdf = report_dir / "figures" / f"{stem}.pdf"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", stem
+        assert pdf.read_bytes()[:5] == b"%PDF-", stem
+        assert png.stat().st_size > 10_000 and pdf.stat().st_size > 5_000, stem
+
+
+def test_report_embeds_every_figure_and_is_self_contained(report_dir):
+    html = (report_dir / "report.html").read_text()
+    assert html.count('src="data:image/png;base64,') == len(FIGURE_LIST)
+    for _stem, caption in FIGURE_LIST:
+        assert caption.split(":")[0] in html
+    # offline: no external resources
+    assert "http://" not in html and "https://" not in html
+
+
+def test_summary_agrees_with_a_fresh_run(report_dir, tmp_path):
+    summary = json.loads((report_dir / "summary.json").read_text())
+    for sid in ("paper-anftsmc-v1", "paper-nftsmc-v1", "paper-smc-v1"):
+        out = tmp_path / sid
+        assert cli.main(["run", sid, "--out", str(out), "--no-plots", "--quiet"]) == 0
+        fresh = json.loads((out / "metrics.json").read_text())
+        fresh.pop("wall_time_loop")
+        assert summary["runs"][f"{sid}/zoh"] == fresh
+
+
+def test_claim_verdicts_follow_the_numbers(report_dir):
+    summary = json.loads((report_dir / "summary.json").read_text())
+    meas = summary["measurements"]["zoh"]
+    base = {c["id"]: c["holds"] for c in summary["claims"]["zoh"]}
+    # the report's verdicts are what evaluate_claims gives on the stored numbers
+    again = evaluate_claims(meas, Thresholds(), 20.0, 5.0)
+    assert {c["id"]: c["holds"] for c in again} == base
+    # measured ANFTSMC settling is ~3 s: "order of one second" fails at 2 s, holds at 5 s
+    settle = max(meas["anftsmc"]["settling_master"], meas["anftsmc"]["settling_slave"])
+    lo = dataclasses.replace(Thresholds(), one_second=settle - 0.01)
+    hi = dataclasses.replace(Thresholds(), one_second=settle + 0.01)
+    v_lo = {c["id"]: c["holds"] for c in evaluate_claims(meas, lo, 20.0, 5.0)}
+    v_hi = {c["id"]: c["holds"] for c in evaluate_claims(meas, hi, 20.0, 5.0)}
+    assert v_lo["anftsmc-one-second"] is False and v_hi["anftsmc-one-second"] is True
+    # the master-slave mismatch (~0.88 rad) decides "delay does not affect the output"
+    mm = meas["anftsmc"]["mismatch_late_rms"]
+    v = {
+        c["id"]: c["holds"]
+        for c in evaluate_claims(
+            meas, dataclasses.replace(Thresholds(), mismatch=mm * 1.01), 20.0, 5.0
+        )
+    }
+    assert v["anftsmc-delay-no-effect"] is True and base["anftsmc-delay-no-effect"] is False
+
+
+def test_mode_comparison_present(report_dir):
+    summary = json.loads((report_dir / "summary.json").read_text())
+    assert [c["id"] for c in summary["claims"]["zoh"]] == [
+        c["id"] for c in summary["claims"]["continuous"]
+    ]
+    assert "paper-anftsmc-v1/continuous" in summary["runs"]
+
+
+def test_summary_is_deterministic(report_dir, tmp_path):
+    reproduce(tmp_path, study=False, figures=False)
+    assert (tmp_path / "summary.json").read_bytes() == (report_dir / "summary.json").read_bytes()
+
+
+def test_best_lag_recovers_a_known_shift():
+    t = np.arange(0.0, 10.0, 1e-3)
+    lead = np.stack([np.sin(t), np.cos(2 * t)], 1)
+    follow = np.stack([np.sin(t - 0.73), np.cos(2 * (t - 0.73))], 1)
+    assert best_lag(t, lead, follow, (5.0, 10.0)) == pytest.approx(0.73, abs=1e-3)
+
+
+def test_study_rows_and_drift_remedy():
+    axis = StudyAxis(
+        "K",
+        "K",
+        ("paper-anftsmc-v1",),
+        (1.0, 2.0),
+        lambda v: {**_both("K", v), "simulation.t_end": 4.0},
+        2.0,
+    )
+    st = run_study(
+        [axis],
+        drift_cases=[("literal", {}), ("projection", _both("c_max", 15.0))],
+        drift_horizon=12.0,
+    )
+    rows = st["axes"]["K"]["rows"]
+    assert [r["value"] for r in rows] == [1.0, 2.0] and all(r["status"] == "ok" for r in rows)
+    lit, proj = st["drift"]["rows"]
+    # the literal law drifts past the projection bound; projection holds it there
+    assert lit["c0_final_slave"] > 15.0 and lit["c0_drift_slave"] > 0.05
+    assert proj["c0_final_slave"] == pytest.approx(15.0)
+    assert max(st["_traces"]["projection"]["c0_slave"]) <= 15.0
+    assert proj["c0_drift_slave"] < lit["c0_drift_slave"] / 10
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_report_renders_in_headless_chromium(report_dir, tmp_path):
+    pw = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it with apt-get)")
+    errors: list[str] = []
+    with pw.sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=exe,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--no-first-run",
+            ],
+        )
+        page = browser.new_page(viewport={"width": 1280, "height": 2000})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto((report_dir / "report.html").resolve().as_uri())
+        page.wait_for_load_state("load")
+        n_img = page.eval_on_selector_all("img", "els => els.length")
+        loaded = page.eval_on_selector_all(
+            "img", "els => els.filter(e => e.complete && e.naturalWidth > 0).length"
+        )
+        rows = page.eval_on_selector_all("table.claims tbody tr", "els => els.length")
+        shot = tmp_path / "report.png"
+        page.screenshot(path=str(shot), full_page=False)
+        browser.close()
+    assert n_img == len(FIGURE_LIST) and loaded == n_img
+    assert rows >= 8
+    assert errors == []
+    assert shot.stat().st_size > 20_000
+    Path("/tmp/teleopsim-report-screenshot.png").write_bytes(shot.read_bytes())
