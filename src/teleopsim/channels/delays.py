@@ -21,7 +21,6 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq
 
 from teleopsim._errors import (
     ParameterError,
@@ -85,7 +84,16 @@ class DelayProfile(ABC):
             width *= 2.0
             if width > 1e9:  # pragma: no cover - excluded by validation
                 raise RuntimeError("delay profile never delivers the sample")
-        return float(brentq(gap, lo, lo + width, xtol=1e-15, rtol=4 * np.finfo(float).eps))
+        hi = lo + width
+        # bisection to the last bit: gap is strictly increasing (T' < 1), ~60 iterations
+        while True:
+            mid = 0.5 * (lo + hi)
+            if mid <= lo or mid >= hi:
+                return hi
+            if gap(mid) < 0.0:
+                lo = mid
+            else:
+                hi = mid
 
     def to_dict(self) -> dict[str, object]:
         """The profile as scenario-file keys (``kind`` first)."""

@@ -1,0 +1,431 @@
+"""A pure-Python implementation of one run, kept small and readable.
+
+This is the specification the compiled loop (:mod:`teleopsim.sim._kernel`) is tested against:
+the same algorithm (SPEC 2-5, the channel of SPEC 4, the step order documented in the kernel)
+written with Python floats and lists, one joint loop at a time, with no attention to speed.
+It evaluates the same floating-point expressions in the same order, so on the paper's scenarios
+(whose sliding-mode controllers switch on the sign of ``s`` and would amplify any rounding
+difference) the two agree to rounding; ``tests/test_reference.py`` holds them to 1e-9 over a
+full 20 s run. It is about 10^4 times slower than the kernel.
+
+Only the two-link model and the controllers of :mod:`teleopsim.controllers` are covered.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from teleopsim.sim.scenario import Scenario
+from teleopsim.sim.simulate import kink_times
+
+__all__ = ["simulate_reference"]
+
+
+def _sin4(c, t):
+    ph = c[2] * t + c[3]
+    sn = math.sin(ph)
+    cs = math.cos(ph)
+    return c[0] + c[1] * sn, c[1] * c[2] * cs, -c[1] * c[2] * c[2] * sn
+
+
+def _delay(d, t):
+    """(T, T', T'') of a delay profile, as ``channels._kernels.delay_eval``."""
+    kind = d.kind
+    if kind == "constant":
+        return d.value, 0.0, 0.0
+    if kind == "exponential":
+        e = math.exp(-d.rate * t)
+        return (
+            d.final - d.amplitude * e,
+            d.amplitude * d.rate * e,
+            -d.amplitude * d.rate * d.rate * e,
+        )
+    if kind == "sinusoid":
+        ph = d.frequency * t + d.phase
+        sn = math.sin(ph)
+        return (
+            d.mean + d.amplitude * sn,
+            d.amplitude * d.frequency * math.cos(ph),
+            -d.amplitude * d.frequency * d.frequency * sn,
+        )
+    ts, vs = d.times, d.values
+    if t <= ts[0]:
+        return vs[0], 0.0, 0.0
+    if t >= ts[-1]:
+        return vs[-1], 0.0, 0.0
+    k = max(i for i in range(len(ts)) if ts[i] <= t)
+    slope = (vs[k + 1] - vs[k]) / (ts[k + 1] - ts[k])
+    return vs[k] + slope * (t - ts[k]), slope, 0.0
+
+
+def _terms(p, scale, payload, q, dq):
+    """(M, C dq, G) of the two-link arm (SPEC 2)."""
+    m1 = p[0] * scale[0]
+    m2 = p[1] * scale[1] + payload
+    l1, l2, g = p[2], p[3], p[4]
+    c1, c2, s2, c12 = math.cos(q[0]), math.cos(q[1]), math.sin(q[1]), math.cos(q[0] + q[1])
+    m2l2l2 = m2 * l2 * l2
+    m2l1l2 = m2 * l1 * l2
+    M = [[(m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2, m2l2l2 + m2l1l2 * c2], [0.0, m2l2l2]]
+    M[1][0] = M[0][1]
+    h = m2l1l2 * s2
+    Cdq = [-h * dq[1] * (2.0 * dq[0] + dq[1]), h * dq[0] * dq[0]]
+    g2 = m2 * g * l2 * c12
+    return M, Cdq, [(m1 + m2) * g * l1 * c1 + g2, g2]
+
+
+def _solve2(M, b):
+    inv_det = 1.0 / (M[0][0] * M[1][1] - M[0][1] * M[1][0])
+    return [
+        (M[1][1] * b[0] - M[0][1] * b[1]) * inv_det,
+        (M[0][0] * b[1] - M[1][0] * b[0]) * inv_det,
+    ]
+
+
+def _sign(s, b):
+    if b > 0.0:
+        return max(-1.0, min(1.0, s / b))
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+def _sig(x, pw):
+    return x**pw if x > 0.0 else (-((-x) ** pw) if x < 0.0 else 0.0)
+
+
+def _control(ctrl, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0):
+    """(u, s, dxc) of SPEC 5 for one arm."""
+    n = len(q)
+    kind = ctrl.kind
+    if kind == "pd":
+        u = [G0[j] + ctrl.kp * e1[j] + ctrl.kd * e2[j] for j in range(n)]
+        return u, [e2[j] + (ctrl.kp / ctrl.kd) * e1[j] for j in range(n)], [0.0, 0.0, 0.0]
+    if kind in ("ctc", "smc"):
+        if kind == "ctc":
+            s = [e2[j] + (ctrl.kp / ctrl.kd) * e1[j] for j in range(n)]
+            v = [ddqr[j] + ctrl.kp * e1[j] + ctrl.kd * e2[j] for j in range(n)]
+        else:
+            s = [e2[j] + ctrl.lam * e1[j] for j in range(n)]
+            v = [
+                ddqr[j] + ctrl.lam * e2[j] + ctrl.k * _sign(s[j], ctrl.boundary_layer)
+                for j in range(n)
+            ]
+        return _apply_m0(v, M0, Cdq0, G0), s, [0.0, 0.0, 0.0]
+    al, be, K1, K2, K = ctrl.alpha, ctrl.beta, ctrl.K1, ctrl.K2, ctrl.K
+    nq = 0.0
+    ndq2 = 0.0
+    for j in range(n):
+        nq += q[j] * q[j]
+        ndq2 += dq[j] * dq[j]
+    nq = math.sqrt(nq)
+    if kind == "nftsmc":
+        rho = ctrl.c0 + ctrl.c1 * nq + ctrl.c2 * ndq2
+    else:
+        rho = ctrl.a + xc[0] + xc[1] * nq + xc[2] * ndq2
+    b = ctrl.boundary_layer
+    inv_aK2 = 1.0 / (al * K2)
+    s, v, w = [], [], 0.0
+    for j in range(n):
+        sj = e1[j] + K1 * _sig(e1[j], be) + K2 * _sig(e2[j], al)  # (6)
+        sw = _sign(sj, b)
+        s.append(sj)
+        v.append(
+            ddqr[j]
+            + inv_aK2 * _sig(e2[j], 2.0 - al) * (1.0 + be * K1 * abs(e1[j]) ** (be - 1.0))
+            + K * sj
+            + rho * sw
+        )  # (7) + (9)/(16)
+        if kind == "anftsmc" and abs(sj) > ctrl.dead_zone:
+            w += sj * sw * abs(e2[j]) ** (al - 1.0)
+    u = _apply_m0(v, M0, Cdq0, G0)
+    if kind != "anftsmc":
+        return u, s, [0.0, 0.0, 0.0]
+    sig = ctrl.leakage
+    g = (ctrl.gamma_0, ctrl.gamma_1, ctrl.gamma_2)
+    phi = (1.0, nq, ndq2)
+    dxc = [g[0] * (w - sig * xc[0]), g[1] * (w * nq - sig * xc[1]), g[2] * (w * ndq2 - sig * xc[2])]
+    del phi  # the regressor is spelled out above, as in (26)
+    if ctrl.c_max < math.inf:
+        dxc = [
+            0.0
+            if (xc[k] >= ctrl.c_max and dxc[k] > 0.0) or (xc[k] <= 0.0 and dxc[k] < 0.0)
+            else dxc[k]
+            for k in range(3)
+        ]
+    return u, s, dxc
+
+
+def _apply_m0(v, M0, Cdq0, G0):
+    n = len(v)
+    out = []
+    for i in range(n):
+        acc = Cdq0[i] + G0[i]
+        for j in range(n):
+            acc += M0[i][j] * v[j]
+        out.append(acc)
+    return out
+
+
+def _hermite(t0, t1, y0, v0, a0, y1, v1, a1, tau):
+    """Quintic Hermite interpolant and its first two derivatives, as the kernel's."""
+    h = t1 - t0
+    s = (tau - t0) / h
+    s2, s3 = s * s, s * s * s
+    s4 = s3 * s
+    s5 = s4 * s
+    b = (
+        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,
+        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,
+        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
+        10.0 * s3 - 15.0 * s4 + 6.0 * s5,
+        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,
+        0.5 * s3 - s4 + 0.5 * s5,
+    )
+    d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4
+    d = (
+        d0,
+        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
+        -d0,
+        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
+        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
+    )
+    e0 = -60.0 * s + 180.0 * s2 - 120.0 * s3
+    e = (
+        e0,
+        -36.0 * s + 96.0 * s2 - 60.0 * s3,
+        1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3,
+        -e0,
+        -24.0 * s + 84.0 * s2 - 60.0 * s3,
+        3.0 * s - 12.0 * s2 + 10.0 * s3,
+    )
+    hh = h * h
+    oy, ov, oa = [], [], []
+    for j in range(len(y0)):
+        c = (y0[j], h * v0[j], hh * a0[j], y1[j], h * v1[j], hh * a1[j])
+        oy.append(b[0] * c[0] + b[1] * c[1] + b[2] * c[2] + b[3] * c[3] + b[4] * c[4] + b[5] * c[5])
+        ov.append(
+            (d[0] * c[0] + d[1] * c[1] + d[2] * c[2] + d[3] * c[3] + d[4] * c[4] + d[5] * c[5]) / h
+        )
+        oa.append(
+            (e[0] * c[0] + e[1] * c[1] + e[2] * c[2] + e[3] * c[3] + e[4] * c[4] + e[5] * c[5]) / hh
+        )
+    return oy, ov, oa
+
+
+class _Channel:
+    """The master's history and the slave's delayed reference (SPEC 4)."""
+
+    def __init__(self, sc: Scenario) -> None:
+        self.sc = sc
+        self.t: list[float] = []
+        self.q: list[list[float]] = []
+        self.dq: list[list[float]] = []
+        self.ddq: list[list[float]] = []
+        self.ptr = 0
+
+    def push(self, t, q, dq, ddq):
+        self.t.append(t)
+        self.q.append(list(q))
+        self.dq.append(list(dq))
+        self.ddq.append(list(ddq))
+
+    def reference(self, t, arrived, traj):
+        n = len(traj)
+        d = self.sc.channel.delay
+        desired = self.sc.channel.reference == "desired"
+        if not arrived:
+            q0 = [_sin4(traj[j], 0.0)[0] for j in range(n)] if desired else list(self.q[0])
+            return q0, [0.0] * n, [0.0] * n
+        T, dT, ddT = _delay(d, t)
+        tau = max(t - T, 0.0)
+        if desired:
+            y, v, a = zip(*(_sin4(traj[j], tau) for j in range(n)), strict=True)
+        else:
+            ht = self.t
+            k = self.ptr
+            if len(ht) == 1:
+                y, v, a = self.q[0], self.dq[0], self.ddq[0]
+            else:
+                k = min(k, len(ht) - 2)
+                while k > 0 and ht[k] > tau:
+                    k -= 1
+                while k < len(ht) - 2 and ht[k + 1] <= tau:
+                    k += 1
+                while k < len(ht) - 2 and ht[k + 1] <= ht[k]:
+                    k += 1
+                self.ptr = k
+                tau = min(max(tau, ht[k]), ht[k + 1])
+                y, v, a = _hermite(
+                    ht[k],
+                    ht[k + 1],
+                    self.q[k],
+                    self.dq[k],
+                    self.ddq[k],
+                    self.q[k + 1],
+                    self.dq[k + 1],
+                    self.ddq[k + 1],
+                    tau,
+                )
+        g = 1.0 - dT
+        return list(y), [g * v[j] for j in range(n)], [g * g * a[j] - ddT * v[j] for j in range(n)]
+
+
+def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
+    """Run ``sc`` in pure Python; returns the logs ``t, q, dq, qr, dqr, u, s, chat`` (arm first).
+
+    Raises
+    ------
+    NotImplementedError
+        For models other than the two-link arm or a diverging run (the reference has no
+        divergence handling).
+    """
+    if sc.master.model.kind != "two_link_planar":
+        raise NotImplementedError("the reference path covers the two-link arm only")
+    sim = sc.simulation
+    arms = (sc.master, sc.slave)
+    n = sc.n_joints
+    nm = 2
+    from teleopsim.sim.integrators import get_integrator
+
+    tab = get_integrator(sim.integrator)
+    A, B, Cc = tab.A.tolist(), tab.b.tolist(), tab.c.tolist()
+    S = len(B)
+    h, n_sub, n_ctrl = sim.step, sim.substeps, sim.n_control
+    Tc = h * n_sub
+    cont = sim.controller_mode == "continuous"
+    traj = sc.trajectory.coefficients(n).tolist()
+    mp = [a.model.kernel_params().tolist() for a in arms]
+    pert = [a.uncertainty.coefficients(nm, k).tolist() for k, a in enumerate(arms)]
+    dist = [a.disturbance.coefficients(n).tolist() for a in arms]
+    ctrls = [a.controller for a in arms]
+    splits = kink_times(sc).tolist()
+    ch = _Channel(sc)
+    delay = sc.channel.delay
+
+    def payload(a, t):
+        return sum(p.mass for p in sc.payload if p.arm_index == a and t >= p.time - 1e-12)
+
+    def arrived(a, t):
+        return a == 0 or t - _delay(delay, t)[0] >= -1e-12
+
+    def reference(a, t, arr):
+        if a == 0:
+            return tuple(list(x) for x in zip(*(_sin4(traj[j], t) for j in range(n)), strict=True))
+        return ch.reference(t, arr, traj)
+
+    Y = [list(a.q0) + list(a.dq0) + list(a.controller.initial_state()) for a in arms]
+    U = [[0.0] * n, [0.0] * n]
+    Sv = [[0.0] * n, [0.0] * n]
+    DXC = [[0.0] * 3, [0.0] * 3]
+    Kst = [[None] * S, [None] * S]
+    logs: dict[str, list] = {k: [[], []] for k in ("q", "dq", "qr", "dqr", "u", "s", "chat")}
+    log_t: list[float] = []
+
+    def rhs(a, t, y, pay, ref):
+        q, dq, xc = y[:n], y[n : 2 * n], y[2 * n :]
+        qr, dqr, ddqr = ref
+        if cont:
+            M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, q, dq)
+            e1 = [qr[j] - q[j] for j in range(n)]
+            e2 = [dqr[j] - dq[j] for j in range(n)]
+            U[a], Sv[a], DXC[a] = _control(ctrls[a], xc, q, dq, e1, e2, ddqr, M0, C0, G0)
+        scale = [1.0 + _sin4(pert[a][k], t)[0] for k in range(nm)]
+        M, Cdq, G = _terms(mp[a], scale, pay, q, dq)
+        acc = _solve2(M, [U[a][j] + _sin4(dist[a][j], t)[0] - Cdq[j] - G[j] for j in range(n)])
+        return list(dq) + acc + (list(DXC[a]) if cont else [0.0] * 3)
+
+    def sample(a, y, ref):
+        q, dq = y[:n], y[n : 2 * n]
+        M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, q, dq)
+        e1 = [ref[0][j] - q[j] for j in range(n)]
+        e2 = [ref[1][j] - dq[j] for j in range(n)]
+        U[a], Sv[a], DXC[a] = _control(ctrls[a], y[2 * n :], q, dq, e1, e2, ref[2], M0, C0, G0)
+
+    def project(a, y):
+        c = ctrls[a]
+        if c.kind == "anftsmc" and c.c_max < math.inf:
+            for k in range(3):
+                y[2 * n + k] = min(max(y[2 * n + k], 0.0), c.c_max)
+
+    def log(a, y, ref):
+        for key, val in (
+            ("q", y[:n]),
+            ("dq", y[n : 2 * n]),
+            ("qr", ref[0]),
+            ("dqr", ref[1]),
+            ("u", U[a]),
+            ("s", Sv[a]),
+            ("chat", y[2 * n :]),
+        ):
+            logs[key][a].append(list(val))
+
+    for a in range(2):
+        ref = reference(a, 0.0, arrived(a, 0.0))
+        if not cont:
+            sample(a, Y[a], ref)
+        Kst[a][0] = rhs(a, 0.0, Y[a], payload(a, 0.0), ref)
+        log(a, Y[a], ref)
+        if not cont:
+            Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
+            project(a, Y[a])
+        if a == 0:
+            ch.push(0.0, Y[0][:n], Y[0][n : 2 * n], Kst[0][0][n : 2 * n])
+    log_t.append(0.0)
+
+    sp = 0
+    tol = 1e-9 * h
+    for i in range(n_ctrl * n_sub):
+        t1 = (i + 1) * h
+        ta = i * h
+        while True:
+            while sp < len(splits) and splits[sp] <= ta + tol:
+                sp += 1
+            last = not (sp < len(splits) and splits[sp] < t1 - tol)
+            tb = t1 if last else splits[sp]
+            hs = tb - ta
+            at_control = last and (i + 1) % n_sub == 0
+            for a in range(2):
+                pay = payload(a, ta)
+                arr = arrived(a, ta)
+                for st in range(1, S):
+                    ytmp = []
+                    for d in range(len(Y[a])):
+                        acc = Y[a][d]
+                        for jj in range(st):
+                            acc += hs * A[st][jj] * Kst[a][jj][d]
+                        ytmp.append(acc)
+                    ts = ta + Cc[st] * hs
+                    Kst[a][st] = rhs(a, ts, ytmp, pay, reference(a, ts, arr))
+                for d in range(len(Y[a])):
+                    acc = 0.0
+                    for st in range(S):
+                        acc += B[st] * Kst[a][st][d]
+                    Y[a][d] += hs * acc
+                if cont:
+                    project(a, Y[a])
+                if (
+                    not all(math.isfinite(x) for x in Y[a][: 2 * n])
+                    or max(abs(x) for x in Y[a][n : 2 * n]) > sim.max_joint_speed
+                ):
+                    raise NotImplementedError("the reference path does not handle divergence")
+                ref = reference(a, tb, arrived(a, tb))
+                if at_control and not cont:
+                    sample(a, Y[a], ref)
+                Kst[a][0] = rhs(a, tb, Y[a], payload(a, tb), ref)
+                if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
+                    log(a, Y[a], ref)
+                if at_control and not cont:
+                    Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
+                    project(a, Y[a])
+                if a == 0:
+                    ch.push(tb, Y[0][:n], Y[0][n : 2 * n], Kst[0][0][n : 2 * n])
+            if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
+                log_t.append(((i + 1) // n_sub) * Tc)
+            if last:
+                break
+            ta = tb
+    out = {k: np.array(v) for k, v in logs.items()}
+    out["t"] = np.array(log_t)
+    return out
