@@ -36,7 +36,8 @@ ERROR_NAMES = (
     "late_iae",
     "late_itae",
 )
-ARM_NAMES = ERROR_NAMES + (
+ARM_NAMES = (
+    *ERROR_NAMES,
     "effort",
     "chattering",
     "chattering_late",
