@@ -16,10 +16,12 @@ from teleopsim.sim import (
     load_scenario,
     simulate,
 )
+from teleopsim.sim.batch import BatchResult, simulate_batch
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "BatchResult",
     "ParameterError",
     "Scenario",
     "SimulationDiverged",
@@ -27,4 +29,5 @@ __all__ = [
     "builtin_scenarios",
     "load_scenario",
     "simulate",
+    "simulate_batch",
 ]
