@@ -29,7 +29,8 @@ test: $(VENV)/.test
 	$(PY) -m pytest
 
 bench: $(VENV)/.test
-	$(PY) benchmarks/run.py
+	$(PIP) install --quiet -e '.[bench]'
+	$(PY) benchmarks/run.py $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
