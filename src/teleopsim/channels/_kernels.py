@@ -18,6 +18,9 @@ reference and its derivatives are the exact time derivatives of that interpolant
     q_sd'' = (1 - T')^2 p''(tau) - T'' p'(tau)
 
 so the slave's ``e2`` is exactly the time derivative of its ``e1``.
+
+Like the model kernels, these never allocate or keep an array and are compiled without Numba's
+reference counting (``_nrt=False``), which would otherwise dominate their cost in the loop.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ SINUSOID = 2
 PIECEWISE_LINEAR = 3
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def delay_eval(kind: int, p: np.ndarray, t: float) -> tuple[float, float, float]:
     """Return ``(T, T', T'')`` of the delay profile at receiver time ``t`` (s, -, 1/s)."""
     if kind == CONSTANT:
@@ -65,7 +68,7 @@ def delay_eval(kind: int, p: np.ndarray, t: float) -> tuple[float, float, float]
     return T0 + slope * (t - t0), slope, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def quintic_hermite(
     t0: float,
     t1: float,
@@ -119,7 +122,7 @@ def quintic_hermite(
         out_a[j] = (e0 * A + e1 * B + e2 * C + e3 * D + e4 * E + e5 * F) / hh
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def history_lookup(
     ht: np.ndarray,
     hq: np.ndarray,
@@ -176,7 +179,7 @@ def history_lookup(
     return ptr
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def delay_eval_many(kind: int, p: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
     """``out[:, k] = (T, T', T'')`` at each time ``t[k]``; out has shape (3, len(t))."""
     for k in range(t.shape[0]):
@@ -186,7 +189,7 @@ def delay_eval_many(kind: int, p: np.ndarray, t: np.ndarray, out: np.ndarray) ->
         out[2, k] = c
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def delayed_reference(
     delay_kind: int,
     delay_p: np.ndarray,
@@ -209,7 +212,39 @@ def delayed_reference(
     Before the first sample has arrived (``arrived`` false) it holds the first sample with zero
     derivatives. Otherwise it evaluates the quintic Hermite interpolant ``p`` of the history at
     ``tau = t - T(t)`` and applies the chain rule of SPEC 4. ``iv, ia`` are (n,) workspaces.
-    Returns the updated history pointer.
+    Returns the updated history pointer. See :func:`delayed_reference_at`.
+    """
+    T = dT = ddT = 0.0  # not used before the first sample has arrived
+    if arrived:
+        T, dT, ddT = delay_eval(delay_kind, delay_p, t)
+    return delayed_reference_at(
+        T, dT, ddT, t, arrived, ht, hq, hdq, hddq, count, ptr, out_q, out_dq, out_ddq, iv, ia
+    )
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def delayed_reference_at(
+    T: float,
+    dT: float,
+    ddT: float,
+    t: float,
+    arrived: bool,
+    ht: np.ndarray,
+    hq: np.ndarray,
+    hdq: np.ndarray,
+    hddq: np.ndarray,
+    count: int,
+    ptr: int,
+    out_q: np.ndarray,
+    out_dq: np.ndarray,
+    out_ddq: np.ndarray,
+    iv: np.ndarray,
+    ia: np.ndarray,
+) -> int:
+    """:func:`delayed_reference` with ``(T, T', T'')`` at ``t`` already evaluated.
+
+    The simulator evaluates the delay once per integrator stage time and shares it; the
+    delay values are ignored while ``arrived`` is false.
     """
     n = out_q.shape[0]
     if not arrived:
@@ -218,7 +253,6 @@ def delayed_reference(
             out_dq[j] = 0.0
             out_ddq[j] = 0.0
         return ptr
-    T, dT, ddT = delay_eval(delay_kind, delay_p, t)
     tau = t - T
     if tau < ht[0]:
         tau = ht[0]

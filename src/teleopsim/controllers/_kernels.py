@@ -19,6 +19,9 @@ SMC        ``[lam, k, b]``; ``s = e2 + lam e1``,
 
 ``b`` is a boundary-layer width: ``b > 0`` replaces ``sign(s)`` by ``sat(s / b)``; ``b = 0`` keeps
 the discontinuous ``sign``.
+
+Like the model kernels, these never allocate or keep an array and are compiled without Numba's
+reference counting (``_nrt=False``), which would otherwise dominate their cost in the loop.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ NP = 16  # length of every controller parameter vector
 NX = 3  # length of every controller state vector (ANFTSMC: c0_hat, c1_hat, c2_hat)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _switch(s: float, b: float) -> float:
     """``sign(s)`` if ``b == 0``, else ``sat(s / b)``."""
     if b > 0.0:
@@ -53,7 +56,7 @@ def _switch(s: float, b: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _sig(x: float, power: float) -> float:
     """``sig^power(x) = |x|^power sign(x)``."""
     if x > 0.0:
@@ -63,7 +66,15 @@ def _sig(x: float, power: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
+def _pow(x: float, power: float) -> float:
+    """``x ** power``, skipping the ``pow`` call for ``power == 1`` (``pow(x, 1) == x`` exactly)."""
+    if power == 1.0:
+        return x
+    return x**power
+
+
+@njit(cache=True, _nrt=False)
 def control_law(
     kind: int,
     p: np.ndarray,
@@ -127,20 +138,35 @@ def control_law(
     w = 0.0
     dz = p[10]
     inv_aK2 = 1.0 / (alpha * K2)
+    # |e2|^(2 - alpha) doubles as the |e2|^(alpha - 1) of (26) when the two exponents are the
+    # same number (alpha = 1.5): one pow instead of two, with bit-identical results
+    shared = (2.0 - alpha) == (alpha - 1.0)
     for j in range(n):
         ae1 = abs(e1[j])
+        ae2 = abs(e2[j])
         sj = e1[j] + K1 * _sig(e1[j], beta) + K2 * _sig(e2[j], alpha)
         s[j] = sj
         sw = _switch(sj, b)
+        # sig^(2 - alpha)(e2), as _sig computes it
+        pe = 0.0
+        if e2[j] > 0.0:
+            pe = ae2 ** (2.0 - alpha)
+            sig_e2 = pe
+        elif e2[j] < 0.0:
+            pe = ae2 ** (2.0 - alpha)
+            sig_e2 = -pe
+        else:
+            sig_e2 = 0.0
         v[j] = (
             ddqr[j]
-            + inv_aK2 * _sig(e2[j], 2.0 - alpha) * (1.0 + beta * K1 * ae1 ** (beta - 1.0))
+            + inv_aK2 * sig_e2 * (1.0 + beta * K1 * _pow(ae1, beta - 1.0))
             + K * sj
             + rho * sw
         )
         if kind == ANFTSMC and abs(sj) > dz:
             # s^T diag(|e2|^(alpha-1)) sign(s), with sat(s/b) for sign(s) when b > 0   (26)
-            w += sj * sw * abs(e2[j]) ** (alpha - 1.0)
+            pw = pe if shared and e2[j] != 0.0 else ae2 ** (alpha - 1.0)
+            w += sj * sw * pw
     for i in range(n):
         acc = Cdq0[i] + G0[i]
         for j in range(n):
@@ -158,7 +184,7 @@ def control_law(
                     dxc[k] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def project_state(kind: int, p: np.ndarray, xc: np.ndarray) -> None:
     """Clip the adaptive estimates into ``[0, cmax]`` when projection is on."""
     if kind == ANFTSMC:

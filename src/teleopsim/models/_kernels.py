@@ -6,7 +6,12 @@ buffers so that the simulation loop allocates nothing. A model is selected by an
 pack ``p`` and call these same kernels, so the Python API and the simulator cannot disagree.
 
 The trigonometric functions of ``q`` are evaluated once per integrator stage by
-:func:`model_trig` and shared by the true plant, the nominal model and the controller.
+:func:`model_trig` (only those the model uses) and shared by the true plant, the nominal model
+and the controller.
+
+The kernels take arrays but never allocate or keep one, so they are compiled without Numba's
+reference counting (``_nrt=False``): with it, every call from the simulation loop would pay
+atomic increments and decrements on each array argument, which cost more than the dynamics.
 
 Adding a model (for instance a URDF-backed chain) means a new ``kind`` branch in
 :func:`model_trig` and :func:`model_terms`; the simulator and the controllers do not change.
@@ -19,24 +24,25 @@ from numba import njit
 
 TWO_LINK_PLANAR = 0
 
-# Size of the trig workspace: two-link stores cos q1, sin q1, cos q2, sin q2, cos q12, sin q12.
-N_TRIG = 6
+# Size of the trig workspace: two-link stores cos q1, cos q2, sin q2, cos(q1 + q2).
+N_TRIG = 4
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def model_trig(kind: int, q: np.ndarray, trig: np.ndarray) -> None:
     """Evaluate the trigonometric functions of ``q`` the model needs, into ``trig``."""
     if kind == TWO_LINK_PLANAR:
-        trig[0] = np.cos(q[0])
-        trig[1] = np.sin(q[0])
-        trig[2] = np.cos(q[1])
-        trig[3] = np.sin(q[1])
-        q12 = q[0] + q[1]
-        trig[4] = np.cos(q12)
-        trig[5] = np.sin(q12)
+        q1 = q[0]  # loaded once, so that sin and cos of q2 can share one sincos call
+        q2 = q[1]
+        c2 = np.cos(q2)
+        s2 = np.sin(q2)
+        trig[0] = np.cos(q1)
+        trig[1] = c2
+        trig[2] = s2
+        trig[3] = np.cos(q1 + q2)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def model_terms(
     kind: int,
     p: np.ndarray,
@@ -84,9 +90,9 @@ def model_terms(
         l2 = p[3]
         g = p[4]
         c1 = trig[0]
-        c2 = trig[2]
-        s2 = trig[3]
-        c12 = trig[4]
+        c2 = trig[1]
+        s2 = trig[2]
+        c12 = trig[3]
         m2l2l2 = m2 * l2 * l2
         m2l1l2 = m2 * l1 * l2
         M[0, 0] = (m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2
@@ -101,7 +107,7 @@ def model_terms(
         G[1] = g2
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False, inline="always")
 def solve_spd(M: np.ndarray, b: np.ndarray, x: np.ndarray, L: np.ndarray) -> None:
     """Solve ``M x = b`` for a symmetric positive definite ``M`` (closed form for n <= 2).
 

@@ -80,27 +80,39 @@ def pack(scenario: Scenario) -> dict[str, Any]:
     }
 
 
+def _zeros(shape: int | tuple[int, ...]) -> np.ndarray:
+    """A zero-filled array whose memory is already written.
+
+    ``np.zeros`` gets lazily mapped pages from the OS, so the first write to each page (a page
+    fault that also clears it) would happen inside the compiled loop and be timed as logging;
+    filling here takes that cost out of the loop.
+    """
+    a = np.empty(shape)
+    a.fill(0.0)
+    return a
+
+
 def _buffers(args: dict[str, Any]) -> dict[str, np.ndarray]:
     n = args["q0"].shape[1]
     nl = args["n_ctrl"] // args["log_every"] + 1
     nm = args["mass_pert"].shape[1]
     nh = args["n_ctrl"] * args["n_sub"] + len(args["splits"]) + 1
     return {
-        "log_t": np.zeros(nl),
-        "log_T": np.zeros(nl),
-        "log_q": np.zeros((2, nl, n)),
-        "log_dq": np.zeros((2, nl, n)),
-        "log_qr": np.zeros((2, nl, n)),
-        "log_dqr": np.zeros((2, nl, n)),
-        "log_u": np.zeros((2, nl, n)),
-        "log_s": np.zeros((2, nl, n)),
-        "log_xc": np.zeros((2, nl, ck.NX)),
-        "log_scale": np.zeros((2, nl, nm)),
-        "log_payload": np.zeros((2, nl)),
-        "ht": np.zeros(nh),
-        "hq": np.zeros((nh, n)),
-        "hdq": np.zeros((nh, n)),
-        "hddq": np.zeros((nh, n)),
+        "log_t": _zeros(nl),
+        "log_T": _zeros(nl),
+        "log_q": _zeros((2, nl, n)),
+        "log_dq": _zeros((2, nl, n)),
+        "log_qr": _zeros((2, nl, n)),
+        "log_dqr": _zeros((2, nl, n)),
+        "log_u": _zeros((2, nl, n)),
+        "log_s": _zeros((2, nl, n)),
+        "log_xc": _zeros((2, nl, ck.NX)),
+        "log_scale": _zeros((2, nl, nm)),
+        "log_payload": _zeros((2, nl)),
+        "ht": _zeros(nh),
+        "hq": _zeros((nh, n)),
+        "hdq": _zeros((nh, n)),
+        "hddq": _zeros((nh, n)),
     }
 
 
