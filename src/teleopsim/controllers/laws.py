@@ -44,7 +44,22 @@ def _check_surface(obj: NFTSMC | ANFTSMC) -> None:
 
 
 @dataclass(frozen=True, kw_only=True)
-class PDGravity(Controller):
+class _PDGains(Controller):
+    """Proportional and derivative gains shared by PD and computed torque."""
+
+    kp: float = 100.0
+    kd: float = 20.0
+
+    def __post_init__(self) -> None:
+        _set(self, "kp", check_nonnegative("kp", self.kp))
+        _set(self, "kd", check_positive("kd", self.kd))
+
+    def _param_list(self) -> list[float]:
+        return [self.kp, self.kd]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PDGravity(_PDGains):
     """PD with nominal gravity compensation, ``u = G0(q) + kp e1 + kd e2``.
 
     The smooth loop the convergence tests use. For the slave, ``e1, e2`` are taken against the
@@ -58,22 +73,12 @@ class PDGravity(Controller):
         Derivative gain (N m s/rad).
     """
 
-    kp: float = 100.0
-    kd: float = 20.0
-
     kind: ClassVar[str] = "pd"
     kernel_id: ClassVar[int] = _kernels.PD
 
-    def __post_init__(self) -> None:
-        _set(self, "kp", check_nonnegative("kp", self.kp))
-        _set(self, "kd", check_positive("kd", self.kd))
-
-    def _param_list(self) -> list[float]:
-        return [self.kp, self.kd]
-
 
 @dataclass(frozen=True, kw_only=True)
-class ComputedTorque(Controller):
+class ComputedTorque(_PDGains):
     """Computed-torque control on the nominal model.
 
     ``u = M0 (q_r'' + kp e1 + kd e2) + C0 q' + G0``.
@@ -86,18 +91,8 @@ class ComputedTorque(Controller):
         Derivative gain (1/s).
     """
 
-    kp: float = 100.0
-    kd: float = 20.0
-
     kind: ClassVar[str] = "ctc"
     kernel_id: ClassVar[int] = _kernels.CTC
-
-    def __post_init__(self) -> None:
-        _set(self, "kp", check_nonnegative("kp", self.kp))
-        _set(self, "kd", check_positive("kd", self.kd))
-
-    def _param_list(self) -> list[float]:
-        return [self.kp, self.kd]
 
 
 @dataclass(frozen=True, kw_only=True)
