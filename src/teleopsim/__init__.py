@@ -7,6 +7,10 @@ The public API::
     result.metrics, result.to_dataframe()
 """
 
+from teleopsim._cache import configure_cache
+
+configure_cache()  # before any kernel module is imported (see teleopsim/_cache.py)
+
 from teleopsim._errors import ParameterError
 from teleopsim.sim import (
     Scenario,
