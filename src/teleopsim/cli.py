@@ -182,6 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("--quiet", action="store_true", help="print nothing on success")
     rp.set_defaults(func=cmd_reproduce)
+
+    from teleopsim.sweeps.cli import add_subcommands
+
+    add_subcommands(sub)  # sweep, sweeps, sweep-report, tune
     return p
 
 

@@ -1287,3 +1287,342 @@ def plot_drift(
         a.legend(loc="lower right", ncols=2)
         a.set_title(title or "drift of the adaptive estimate and its remedies")
     return PlotHandles(fig, axes, lines)
+
+
+# --------------------------------------------------------------------- sweep figures
+#: Colours of the groups (controllers) of a sweep report, in order.
+SWEEP_COLORS = ("#1f5fa8", "#c8302c", "#2e7d32", "#ef6c00", "#6a3d9a", "#00838f", "#8d6e63")
+
+
+def plot_sweep_distributions(
+    groups: dict[str, dict[str, FloatArray]],
+    metrics: Sequence[tuple[str, str]],
+    *,
+    kind: str = "box",
+    log: Sequence[str] = (),
+    cols: int = 4,
+    title: str | None = None,
+) -> PlotHandles:
+    """Distribution of each metric over a sweep's runs, one box (or violin) per group.
+
+    Parameters
+    ----------
+    groups : dict of str to dict of str to ndarray
+        Per group (e.g. controller) label, the metric columns of its runs. Non-finite values
+        (a settling time never reached, a failed run) are left out of the distribution and
+        counted under the box (``n/a``).
+    metrics : sequence of (str, str)
+        ``(column, axis label)`` per panel, e.g. ``("slave.late_rms", "late RMS error (rad)")``.
+    kind : {"box", "violin"}
+        Box plots (median, quartiles, whiskers at 1.5 IQR, outliers) or violins with the median.
+    log : sequence of str
+        Columns drawn on a logarithmic axis when their values span more than a decade.
+    cols : int
+        Panels per row.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` has one panel per metric (row-major; unused panels hidden); ``lines["medians"]``
+        holds the median markers.
+    """
+    if kind not in ("box", "violin"):
+        raise ValueError(f"kind must be 'box' or 'violin', got {kind!r}")
+    if not metrics:
+        raise ValueError("metrics must name at least one column")
+    labels = list(groups)
+    n = len(metrics)
+    cols = max(1, min(cols, n))
+    rows = -(-n // cols)
+    with _style():
+        fig, axes = _simple_figure(rows, cols, 0.4 + 2.3 * rows)
+        lines: dict[str, list[Line2D]] = {"medians": []}
+        for k, (col, label) in enumerate(metrics):
+            a = axes.flat[k]
+            data, missing = [], []
+            for g in labels:
+                v = np.asarray(groups[g].get(col, np.array([])), dtype=float)
+                ok = np.isfinite(v)
+                if col in log:
+                    ok &= v > 0
+                data.append(v[ok])
+                missing.append(int(v.size - ok.sum()))
+            pos = np.arange(1, len(labels) + 1)
+            colors = [SWEEP_COLORS[i % len(SWEEP_COLORS)] for i in range(len(labels))]
+            filled = [i for i, d in enumerate(data) if d.size]
+            if filled and kind == "box":
+                bp = a.boxplot(
+                    [data[i] for i in filled],
+                    positions=pos[filled],
+                    widths=0.55,
+                    patch_artist=True,
+                    showfliers=True,
+                    flierprops={"marker": ".", "markersize": 3, "alpha": 0.5},
+                    medianprops={"color": "black", "lw": 1.2},
+                )
+                for patch, i in zip(bp["boxes"], filled, strict=True):
+                    patch.set_facecolor(colors[i])
+                    patch.set_alpha(0.45)
+                lines["medians"].extend(bp["medians"])
+            elif filled:
+                vp = a.violinplot(
+                    [data[i] for i in filled], positions=pos[filled], widths=0.7, showmedians=True
+                )
+                for body, i in zip(vp["bodies"], filled, strict=True):
+                    body.set_facecolor(colors[i])
+                    body.set_alpha(0.45)
+                for i in filled:
+                    (ln,) = a.plot([pos[i]], [np.median(data[i])], "_", color="black", ms=12)
+                    lines["medians"].append(ln)
+            crowded = len(labels) > 3 or (cols > 2 and max(len(s) for s in labels) > 6)
+            a.set_xticks(
+                pos, labels, rotation=25 if crowded else 0, ha="right" if crowded else "center"
+            )
+            a.set_xlim(0.4, len(labels) + 0.6)
+            a.set_ylabel(label)
+            if col in log and filled:
+                allv = np.concatenate([data[i] for i in filled])
+                if allv.max() > 10.0 * allv.min():
+                    a.set_yscale("log")
+            for i, m in enumerate(missing):
+                if m:
+                    a.annotate(
+                        f"n/a {m}",
+                        (pos[i], 0.0),
+                        xycoords=("data", "axes fraction"),
+                        xytext=(0, 2),
+                        textcoords="offset points",
+                        ha="center",
+                        va="bottom",
+                        fontsize=6.5,
+                        color="0.35",
+                    )
+        for a in axes.flat[n:]:
+            a.set_visible(False)
+        if title:
+            fig.suptitle(title)
+    return PlotHandles(fig, axes, lines)
+
+
+def plot_sweep_heatmaps(
+    panels: dict[str, FloatArray],
+    x_labels: Sequence[str],
+    y_labels: Sequence[str],
+    *,
+    x_name: str = "",
+    y_name: str = "",
+    log: Sequence[str] = (),
+    limits: dict[str, tuple[float, float]] | None = None,
+    cmap: str = "viridis",
+    cols: int = 2,
+    title: str | None = None,
+) -> PlotHandles:
+    """Heat maps of a two-axis grid: one panel per statistic, cells annotated with values.
+
+    Parameters
+    ----------
+    panels : dict of str to ndarray, shape (len(y_labels), len(x_labels))
+        Per panel title, the value of each cell (NaN: no finite value, drawn grey).
+    x_labels, y_labels : sequence of str
+        Tick labels of the columns and rows.
+    x_name, y_name : str
+        Axis titles (the sweep's axis names).
+    log : sequence of str
+        Panels whose colour scale is logarithmic.
+    limits : dict of str to (float, float), optional
+        Fixed colour limits of some panels (e.g. ``(0, 1)`` for a failure rate).
+    cmap : str
+        Colour map.
+    cols : int
+        Panels per row.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    PlotHandles
+        One panel per entry of ``panels``; ``lines`` is empty (images, not lines).
+    """
+    from matplotlib.colors import LogNorm, Normalize
+
+    if not panels:
+        raise ValueError("panels must hold at least one array")
+    nx, ny = len(x_labels), len(y_labels)
+    n = len(panels)
+    cols = max(1, min(cols, n))
+    rows = -(-n // cols)
+    annotate = nx <= 12 and nx * ny <= 60  # wider grids: colour alone stays legible
+    with _style():
+        fig, axes = _simple_figure(rows, cols, 0.5 + (0.9 + 0.32 * ny) * rows)
+        for k, (name, arr) in enumerate(panels.items()):
+            a = axes.flat[k]
+            v = np.asarray(arr, dtype=float)
+            if v.shape != (ny, nx):
+                raise ValueError(f"panel {name!r} must have shape {(ny, nx)}, got {v.shape}")
+            finite = v[np.isfinite(v)]
+            norm: Any = None
+            if limits and name in limits:
+                norm = Normalize(*limits[name])
+            elif name in log and finite.size and np.all(finite > 0) and finite.max() > finite.min():
+                norm = LogNorm(vmin=finite.min(), vmax=finite.max())
+            masked = np.ma.masked_invalid(v)
+            cm = _sweep_cmap(cmap)
+            im = a.imshow(masked, aspect="auto", cmap=cm, norm=norm, interpolation="nearest")
+            fig.colorbar(im, ax=a, shrink=0.9)
+            a.set_xticks(np.arange(nx), list(x_labels), rotation=90 if nx > 8 else 0, fontsize=7)
+            a.set_yticks(np.arange(ny), list(y_labels), fontsize=7)
+            a.grid(False)
+            a.set_xlabel(x_name)
+            a.set_ylabel(y_name)
+            a.set_title(name)
+            if annotate:
+                for i in range(ny):
+                    for j in range(nx):
+                        finite_ij = bool(np.isfinite(v[i, j]))
+                        text = _compact(float(v[i, j])) if finite_ij else "n/a"
+                        # dark text on the light end of the colour map, light text elsewhere
+                        light = finite_ij and im.norm(v[i, j]) > 0.6
+                        color = "black" if light or not finite_ij else "white"
+                        a.text(j, i, text, ha="center", va="center", fontsize=5.5, color=color)
+        for a in axes.flat[n:]:
+            a.set_visible(False)
+        if title:
+            fig.suptitle(title)
+    return PlotHandles(fig, axes, {})
+
+
+def _compact(x: float) -> str:
+    """A short cell label: two digits, ``6.1e4`` rather than ``6.1e+04``."""
+    if x == 0 or 0.01 <= abs(x) < 1000:
+        return f"{x:.2g}"
+    mant, exp = f"{x:.1e}".split("e")
+    return f"{mant.rstrip('0').rstrip('.')}e{int(exp)}"
+
+
+def _sweep_cmap(name: str) -> Any:
+    """The colour map ``name``, with non-finite (masked) cells drawn light grey."""
+    import matplotlib
+
+    return matplotlib.colormaps[name].with_extremes(bad="0.85")
+
+
+def plot_failure_rate(
+    labels: Sequence[str],
+    failed: Sequence[int],
+    total: Sequence[int],
+    *,
+    x_name: str = "cell",
+    title: str | None = None,
+) -> PlotHandles:
+    """Share of runs that did not finish ``"ok"`` per cell (bars), with counts on top.
+
+    Parameters
+    ----------
+    labels : sequence of str
+        Cell labels.
+    failed, total : sequence of int
+        Failed and total runs per cell.
+    x_name : str
+        Axis title.
+    title : str, optional
+        Figure title.
+    """
+    f = np.asarray(failed, dtype=float)
+    t = np.asarray(total, dtype=float)
+    if f.shape != t.shape or f.shape != (len(labels),):
+        raise ValueError("labels, failed and total must have the same length")
+    rate = np.divide(f, t, out=np.zeros_like(f), where=t > 0)
+    with _style():
+        fig, axes = _simple_figure(1, 1, 2.8 if len(labels) <= 12 else 3.4)
+        a = axes[0, 0]
+        x = np.arange(len(labels))
+        a.bar(x, 100.0 * rate, color="#c8302c", alpha=0.75, width=0.7)
+        for xi, fi, ti in zip(x, f, t, strict=True):
+            a.annotate(
+                f"{int(fi)}/{int(ti)}",
+                (xi, 100.0 * (fi / ti if ti else 0.0)),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=6,
+            )
+        a.set_xticks(x, list(labels), rotation=90 if len(labels) > 8 else 0, fontsize=7)
+        a.set_ylim(0, 105)
+        a.set_ylabel("failed runs (%)")
+        a.set_xlabel(x_name)
+        a.set_title(title or "failure rate per cell (diverged, invalid or error)")
+    return PlotHandles(fig, axes, {})
+
+
+def plot_sweep_scatter(
+    x: dict[str, dict[str, FloatArray]],
+    y: dict[str, dict[str, FloatArray]],
+    *,
+    log_y: Sequence[str] = (),
+    title: str | None = None,
+) -> PlotHandles:
+    """Metrics against drawn parameters, a colour per group (Monte Carlo sensitivity).
+
+    Parameters
+    ----------
+    x : dict of str to dict of str to ndarray
+        Per parameter (axis label), per group, the drawn values of the group's runs.
+    y : dict of str to dict of str to ndarray
+        Per metric (axis label), per group, the metric of the same runs.
+    log_y : sequence of str
+        Metrics drawn on a logarithmic axis.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    PlotHandles
+        ``axes`` has a row per parameter and a column per metric; ``lines["groups"]`` holds
+        the point sets.
+    """
+    if not x or not y:
+        raise ValueError("x and y must each hold at least one entry")
+    rows, cols = len(x), len(y)
+    with _style():
+        fig, axes = _simple_figure(rows, cols, 0.5 + 2.0 * rows)
+        lines: dict[str, list[Line2D]] = {"groups": []}
+        for r, (xname, xg) in enumerate(x.items()):
+            for c, (yname, yg) in enumerate(y.items()):
+                a = axes[r, c]
+                for k, g in enumerate(xg):
+                    xv = np.asarray(xg[g], dtype=float)
+                    yv = np.asarray(yg.get(g, np.full(xv.shape, np.nan)), dtype=float)
+                    ok = np.isfinite(xv) & np.isfinite(yv)
+                    if yname in log_y:
+                        ok &= yv > 0
+                    (ln,) = a.plot(
+                        xv[ok],
+                        yv[ok],
+                        ".",
+                        ms=3,
+                        alpha=0.6,
+                        color=SWEEP_COLORS[k % len(SWEEP_COLORS)],
+                        label=g,
+                    )
+                    lines["groups"].append(ln)
+                if yname in log_y:
+                    a.set_yscale("log")
+                a.set_xlabel(xname)
+                a.set_ylabel(yname)
+        if len(next(iter(x.values()))) > 1:
+            axes[0, 0].legend(loc="best", markerscale=3)
+        if title:
+            fig.suptitle(title)
+    return PlotHandles(fig, axes, lines)
+
+
+__all__ += [
+    "SWEEP_COLORS",
+    "plot_failure_rate",
+    "plot_sweep_distributions",
+    "plot_sweep_heatmaps",
+    "plot_sweep_scatter",
+]

@@ -1,0 +1,433 @@
+"""Run a sweep into a directory: resume what is missing, persist each run, write the table."""
+
+from __future__ import annotations
+
+import functools
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from teleopsim._errors import ParameterError
+from teleopsim.sweeps._worker import RunTask, run_chunk
+from teleopsim.sweeps.executors import Executor, WorkerLost, make_executor
+from teleopsim.sweeps.spec import RunSpec, SweepSpec, load_sweep
+from teleopsim.sweeps.store import SweepStore, write_table
+
+__all__ = [
+    "Progress",
+    "SweepInterrupted",
+    "SweepSummary",
+    "parse_run_selection",
+    "run_sweep",
+]
+
+#: Runs per task by default: one ``simulate_batch`` call amortises its set-up over a few runs
+#: (measured: 4-run tasks ~25 % faster than 1-run tasks on the pool), and a task is still small.
+DEFAULT_CHUNK = 4
+
+
+@dataclass
+class SweepSummary:
+    """What one invocation of :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    out : Path
+        The sweep directory.
+    sweep_id : str
+        The sweep's id.
+    n_runs : int
+        Runs in the sweep.
+    done_before : int
+        Runs already finished when this invocation started (resumed).
+    ran : int
+        Runs this invocation executed and recorded.
+    failed : int
+        Of those, runs that did not finish ``"ok"`` (diverged, invalid, error).
+    failed_total : int
+        Recorded runs not ``"ok"``, over all invocations.
+    lost : int
+        Runs lost to dying workers (not recorded; a rerun retries them).
+    table : Path or None
+        The table written (``results.parquet`` or ``results.csv``).
+    elapsed : float
+        Wall time of the invocation (s).
+    executor : str
+        Where the runs executed.
+    session : int
+        Number of this invocation in ``sessions.jsonl`` (1 for the first).
+    interrupted : bool
+        Whether it was stopped before the end (Ctrl-C).
+    statuses : dict of str to int
+        Runs of this invocation per status.
+    """
+
+    out: Path
+    sweep_id: str
+    n_runs: int
+    done_before: int = 0
+    ran: int = 0
+    failed: int = 0
+    failed_total: int = 0
+    lost: int = 0
+    table: Path | None = None
+    elapsed: float = 0.0
+    executor: str = ""
+    session: int = 1
+    interrupted: bool = False
+    statuses: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def complete(self) -> bool:
+        """Every run of the sweep is recorded."""
+        return self.done_before + self.ran == self.n_runs
+
+    @property
+    def rate(self) -> float:
+        """Runs per second of this invocation."""
+        return self.ran / self.elapsed if self.elapsed > 0 else math.nan
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_sweep`; ``summary`` says what was kept."""
+
+    def __init__(self, summary: SweepSummary) -> None:
+        super().__init__("sweep interrupted")
+        self.summary = summary
+
+
+def _fmt_time(s: float) -> str:
+    if not math.isfinite(s):
+        return "--:--"
+    s = round(s)
+    h, rem = divmod(s, 3600)
+    m, sec = divmod(rem, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
+
+
+class Progress:
+    """Runs done, failed, rate and time left: a redrawn bar on a terminal, log lines otherwise.
+
+    Parameters
+    ----------
+    total : int
+        Runs in the sweep.
+    done : int
+        Runs finished before this invocation.
+    failed : int
+        Of those, runs not ``"ok"``.
+    stream : text file, optional
+        Where to write (default ``sys.stderr``).
+    enabled : bool
+        ``False`` writes nothing (``--quiet``).
+    """
+
+    def __init__(
+        self,
+        total: int,
+        done: int = 0,
+        failed: int = 0,
+        stream: TextIO | None = None,
+        enabled: bool = True,
+    ) -> None:
+        self.total = total
+        self.done0 = done
+        self.done = done
+        self.failed = failed
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self._last = self.t0 - 1.0  # draw the first update on a terminal at once
+        self._last_logged = done
+        self._step = max(1, (total - done) // 10)
+
+    @property
+    def rate(self) -> float:
+        """Runs per second in this invocation."""
+        dt = time.perf_counter() - self.t0
+        return (self.done - self.done0) / dt if dt > 0 else math.nan
+
+    def line(self) -> str:
+        """The current state as one line."""
+        rate = self.rate
+        left = (self.total - self.done) / rate if rate and rate > 0 else math.nan
+        width = 24
+        filled = int(width * self.done / self.total) if self.total else width
+        bar = "#" * filled + "." * (width - filled)
+        return (
+            f"[{bar}] {self.done}/{self.total} done, {self.failed} failed, "
+            f"{rate:.1f} runs/s, {_fmt_time(left)} left"
+        )
+
+    def update(self, ok: int, failed: int) -> None:
+        """Count finished runs and redraw (at most 10 times a second on a terminal)."""
+        self.done += ok + failed
+        self.failed += failed
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if self.tty:
+            if now - self._last >= 0.1 or self.done == self.total:
+                self.stream.write("\r" + self.line())
+                self.stream.flush()
+                self._last = now
+        elif (
+            self.done - self._last_logged >= self._step
+            or now - self._last >= 30.0
+            or self.done == self.total
+        ):
+            self.stream.write(self.line() + "\n")
+            self.stream.flush()
+            self._last = now
+            self._last_logged = self.done
+
+    def finish(self) -> None:
+        """End the bar's line."""
+        if self.enabled and self.tty:
+            self.stream.write("\r" + self.line() + "\n")
+            self.stream.flush()
+
+
+def parse_run_selection(text: str | None, n_runs: int) -> set[int]:
+    """Run indices from ``"all"``, ``"none"`` or ``"0,5,10-19"``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``--timeseries`` for a malformed item or an index outside ``[0, n_runs)``.
+    """
+    if text is None or text.strip() in ("", "none"):
+        return set()
+    if text.strip() == "all":
+        return set(range(n_runs))
+    out: set[int] = set()
+    for item in text.split(","):
+        item = item.strip()
+        lo_s, sep, hi_s = item.partition("-")
+        try:
+            lo = int(lo_s)
+            hi = int(hi_s) if sep else lo
+        except ValueError:
+            raise ParameterError(
+                "--timeseries", "must be 'all' or run indices such as 0,5,10-19", text
+            ) from None
+        if not 0 <= lo <= hi < n_runs:
+            raise ParameterError(
+                "--timeseries", f"must name runs in [0, {n_runs - 1}] (low-high ascending)", item
+            )
+        out.update(range(lo, hi + 1))
+    return out
+
+
+def _chunks(items: Sequence[Any], size: int) -> list[list[Any]]:
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
+
+
+def run_sweep(
+    sweep: SweepSpec | str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    executor: str | Executor = "auto",
+    chunk_size: int | None = None,
+    timeseries: Iterable[int] = (),
+    progress: bool | Progress = True,
+    table_format: str = "auto",
+    stream: TextIO | None = None,
+) -> SweepSummary:
+    """Run every run of ``sweep`` not yet recorded in ``out``; write the table.
+
+    Parameters
+    ----------
+    sweep : SweepSpec, str or Path
+        A validated spec, a sweep file or a built-in sweep id.
+    out : str or Path
+        The sweep directory (see :mod:`teleopsim.sweeps.store`). Restarting into the same
+        directory resumes: only runs missing from its journal are executed.
+    workers : int, optional
+        Parallel workers (default: the available cores).
+    scheduler : str, optional
+        ``"local"`` or a Dask scheduler address (``tcp://HOST:PORT``).
+    executor : str or Executor
+        ``"auto"``, ``"pool"``, ``"batch"``, ``"dask"`` (see
+        :func:`~teleopsim.sweeps.executors.make_executor`) or an executor to use (not closed).
+    chunk_size : int, optional
+        Runs per task (default 4, at least ``2 * threads`` for the in-process batch). Each
+        run is journaled as its own line; a chunk's lines are written and fsync-ed together
+        when the chunk returns, so at most the chunks in flight are redone after a kill.
+    timeseries : iterable of int
+        Runs whose full time series is written to ``DIR/timeseries/`` (NetCDF; needs the
+        ``io`` extra).
+    progress : bool or Progress
+        Show a progress bar (``False`` for ``--quiet``).
+    table_format : str
+        ``"auto"``, ``"parquet"`` or ``"csv"``.
+    stream : text file, optional
+        Where progress goes (default ``sys.stderr``).
+
+    Returns
+    -------
+    SweepSummary
+
+    Raises
+    ------
+    ParameterError
+        For an invalid sweep or a directory of another sweep, before any run.
+    SweepInterrupted
+        On Ctrl-C, after persisting what finished and writing the table.
+    """
+    t_start = time.perf_counter()
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime())
+    spec = sweep if isinstance(sweep, SweepSpec) else load_sweep(sweep)
+    keep = set(timeseries)
+    bad = [i for i in keep if not 0 <= i < spec.n_runs]
+    if bad:
+        raise ParameterError("timeseries", f"must name runs in [0, {spec.n_runs})", sorted(bad))
+    if keep:
+        import xarray  # noqa: F401  (fail before running, not after)
+    if chunk_size is not None and (isinstance(chunk_size, bool) or chunk_size < 1):
+        raise ParameterError("chunk_size", "must be an integer >= 1", chunk_size)
+    store = SweepStore(out)
+    done = store.prepare(spec.to_dict(), spec.hash)
+    done = {i: r for i, r in done.items() if 0 <= i < spec.n_runs}
+    sessions = store.sessions()
+    session = 1 + max(
+        [len(sessions), *(int(r.get("session", 0)) for r in done.values())], default=0
+    )
+    summary = SweepSummary(
+        out=Path(out),
+        sweep_id=spec.id,
+        n_runs=spec.n_runs,
+        done_before=len(done),
+        session=session,
+    )
+    failed_before = sum(1 for r in done.values() if r.get("status") != "ok")
+    seeds = spec.seeds()
+    pending = [spec.run(i, seeds) for i in range(spec.n_runs) if i not in done]
+    pending.sort(key=lambda r: (r.draw, r.cell))  # interleave cells: a partial sweep is balanced
+    bar = (
+        progress
+        if isinstance(progress, Progress)
+        else Progress(spec.n_runs, len(done), failed_before, stream, enabled=bool(progress))
+    )
+    own = not isinstance(executor, Executor)
+    ex: Executor | None = None
+    if pending:  # a scheduler that cannot be reached fails here, before anything is written
+        ex = (
+            executor
+            if isinstance(executor, Executor)
+            else make_executor(workers, scheduler, executor)
+        )
+    interrupted = False
+    try:
+        if ex is not None:
+            summary.executor = ex.describe()
+            size = chunk_size or max(DEFAULT_CHUNK, 2 * ex.threads_per_task)
+            by_index = {r.index: r for r in pending}
+            tasks = [
+                [
+                    RunTask(
+                        r.index,
+                        spec.bases[r.base],
+                        r.overrides,
+                        spec.payload_window,
+                        r.index in keep,
+                    )
+                    for r in chunk
+                ]
+                for chunk in _chunks(pending, size)
+            ]
+            fn: Callable[[list[RunTask]], Any] = functools.partial(
+                run_chunk, threads=ex.threads_per_task
+            )
+            gen = ex.map_unordered(fn, tasks)
+            try:
+                for chunk, result in gen:
+                    _persist(store, spec, by_index, chunk, result, session, summary, bar)
+            finally:
+                gen.close()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if ex is not None and own:
+            ex.close()
+        bar.finish()
+        store.close()
+        records = store.records()
+        summary.failed_total = sum(1 for r in records.values() if r.get("status") != "ok")
+        summary.table = write_table(store.root, spec.param_names, records.values(), table_format)
+        summary.elapsed = time.perf_counter() - t_start
+        summary.interrupted = interrupted
+        store.log_session(
+            {
+                "session": session,
+                "started": started,
+                "executor": summary.executor,
+                "done_before": summary.done_before,
+                "ran": summary.ran,
+                "failed": summary.failed,
+                "lost": summary.lost,
+                "elapsed": round(summary.elapsed, 3),
+                "interrupted": interrupted,
+            }
+        )
+    if interrupted:
+        raise SweepInterrupted(summary)
+    return summary
+
+
+def _persist(
+    store: SweepStore,
+    spec: SweepSpec,
+    by_index: dict[int, RunSpec],
+    chunk: list[RunTask],
+    result: Any,
+    session: int,
+    summary: SweepSummary,
+    bar: Progress,
+) -> None:
+    """Record the runs of one finished chunk (or count them lost)."""
+    if isinstance(result, WorkerLost):
+        summary.lost += len(chunk)
+        return
+    if isinstance(result, BaseException):
+        msg = f"{type(result).__name__}: {result}"
+        items: list[tuple[dict[str, Any], Any]] = [
+            ({"run": t.index, "status": "error", "message": msg, "t_fail": None}, None)
+            for t in chunk
+        ]
+    else:
+        items = list(result)
+    lines = []
+    n_fail = 0
+    for rec, res in items:
+        run = by_index[int(rec["run"])]
+        if res is not None:
+            store.timeseries_dir.mkdir(parents=True, exist_ok=True)
+            res.to_netcdf(store.timeseries_dir / f"run-{run.index:06d}.nc")
+        line = {
+            "run": run.index,
+            "session": session,
+            "cell": run.cell,
+            "draw": run.draw,
+            "seed": run.seed,
+            "base": run.base,
+            "params": run.params,
+            "overrides": run.overrides,
+            **{k: v for k, v in rec.items() if k != "run"},
+        }
+        lines.append(line)
+        status = str(rec.get("status"))
+        summary.statuses[status] = summary.statuses.get(status, 0) + 1
+        if status != "ok":
+            n_fail += 1
+    store.append(lines)
+    summary.ran += len(lines)
+    summary.failed += n_fail
+    bar.update(len(lines) - n_fail, n_fail)

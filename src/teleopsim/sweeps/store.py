@@ -1,0 +1,333 @@
+"""A sweep's directory: the resolved spec, the run journal, the sessions log and the table.
+
+``DIR/sweep.json``
+    The resolved sweep (:meth:`SweepSpec.to_dict`) and its hash. A sweep restarted into a
+    directory made by a different spec is refused.
+``DIR/runs.jsonl``
+    The journal: one JSON line per finished run, appended, flushed and ``fsync``-ed as soon as
+    the run's result reaches this process. It is the source of truth; a torn last line (the
+    process killed while writing it) is dropped and cut off when the sweep resumes.
+``DIR/sessions.jsonl``
+    One line per invocation: what it found done, ran, failed and lost, on which executor.
+``DIR/results.parquet`` (or ``results.csv`` without pyarrow)
+    The table, one row per run in index order, rewritten from the journal at the end of each
+    invocation (also an interrupted one).
+``DIR/timeseries/run-NNNNNN.nc``
+    Full time series of the runs asked for (NetCDF), written before their journal line.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from teleopsim._errors import ParameterError
+
+__all__ = [
+    "SweepStore",
+    "read_journal",
+    "read_table",
+    "table_columns",
+    "write_table",
+]
+
+JOURNAL = "runs.jsonl"
+SPEC = "sweep.json"
+SESSIONS = "sessions.jsonl"
+FORMAT_VERSION = 1
+
+#: The fixed leading columns of the table.
+LEAD_COLUMNS = ("run", "cell", "draw", "seed")
+#: Columns after the parameters.
+STATUS_COLUMNS = (
+    "scenario",
+    "master.controller",
+    "slave.controller",
+    "status",
+    "message",
+    "t_fail",
+)
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=True)
+
+
+def read_journal(path: str | Path) -> tuple[dict[int, dict[str, Any]], int]:
+    """Records of a journal by run index, and the byte length of its intact part.
+
+    Lines that are not complete JSON objects (a torn last line) end the intact part; a
+    repeated index keeps its first record.
+    """
+    records: dict[int, dict[str, Any]] = {}
+    p = Path(path)
+    if not p.is_file():
+        return records, 0
+    good = 0
+    with p.open("rb") as fh:
+        for raw in fh:
+            if not raw.endswith(b"\n"):
+                break  # torn: written partly when the process died
+            try:
+                rec = json.loads(raw)
+            except ValueError:
+                break
+            if not isinstance(rec, dict) or "run" not in rec:
+                break
+            records.setdefault(int(rec["run"]), rec)
+            good += len(raw)
+    return records, good
+
+
+class SweepStore:
+    """The files of one sweep directory (see the module docstring).
+
+    Parameters
+    ----------
+    root : str or Path
+        The directory; created when a sweep first writes to it.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self._fh: Any = None
+
+    @property
+    def journal_path(self) -> Path:
+        """``DIR/runs.jsonl``."""
+        return self.root / JOURNAL
+
+    @property
+    def timeseries_dir(self) -> Path:
+        """``DIR/timeseries``."""
+        return self.root / "timeseries"
+
+    # ----------------------------------------------------------------- spec
+    def read_spec(self) -> dict[str, Any] | None:
+        """The stored ``sweep.json``, or ``None``."""
+        p = self.root / SPEC
+        if not p.is_file():
+            return None
+        return json.loads(p.read_text())
+
+    def prepare(self, spec_dict: Mapping[str, Any], spec_hash: str) -> dict[int, dict[str, Any]]:
+        """Create or check the directory for a sweep; return the runs already finished.
+
+        Raises
+        ------
+        ParameterError
+            If the directory holds a sweep of a different spec, or a journal without a spec.
+        """
+        stored = self.read_spec()
+        if stored is not None:
+            if stored.get("hash") != spec_hash:
+                raise ParameterError(
+                    "--out",
+                    "holds a sweep of a different spec (hash "
+                    f"{str(stored.get('hash'))[:12]}, this one {spec_hash[:12]}): use another "
+                    "directory, or delete this one to start over",
+                    str(self.root),
+                )
+        elif self.journal_path.exists():
+            raise ParameterError(
+                "--out", f"holds {JOURNAL} but no {SPEC}: not a sweep directory", str(self.root)
+            )
+        self.root.mkdir(parents=True, exist_ok=True)
+        if stored is None:
+            doc = {
+                "format": FORMAT_VERSION,
+                "hash": spec_hash,
+                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                "spec": spec_dict,
+            }
+            tmp = self.root / (SPEC + ".tmp")
+            tmp.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+            os.replace(tmp, self.root / SPEC)
+        records, good = read_journal(self.journal_path)
+        if self.journal_path.exists() and self.journal_path.stat().st_size > good:
+            with self.journal_path.open("r+b") as fh:  # cut a torn tail before appending
+                fh.truncate(good)
+                fh.flush()
+                os.fsync(fh.fileno())
+        return records
+
+    def sessions(self) -> list[dict[str, Any]]:
+        """The sessions log (intact lines)."""
+        p = self.root / SESSIONS
+        out: list[dict[str, Any]] = []
+        if p.is_file():
+            for line in p.read_text().splitlines():
+                try:
+                    out.append(json.loads(line))
+                except ValueError:
+                    continue
+        return out
+
+    def log_session(self, entry: Mapping[str, Any]) -> None:
+        """Append one line to ``sessions.jsonl``."""
+        with (self.root / SESSIONS).open("a") as fh:
+            fh.write(_dumps(dict(entry)) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    # ----------------------------------------------------------------- journal
+    def append(self, records: Iterable[Mapping[str, Any]]) -> None:
+        """Append records to the journal and make them durable (flush + fsync)."""
+        if self._fh is None:
+            self._fh = self.journal_path.open("a", encoding="utf-8")
+        for rec in records:
+            self._fh.write(_dumps(dict(rec)) + "\n")
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        """Close the journal."""
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def records(self) -> dict[int, dict[str, Any]]:
+        """Every finished run's record, by index."""
+        return read_journal(self.journal_path)[0]
+
+
+# --------------------------------------------------------------------- the table
+def table_columns(param_names: Iterable[str], records: Iterable[Mapping[str, Any]]) -> list[str]:
+    """Column order: ``run, cell, draw, seed``, the parameters, status columns, metrics."""
+    metrics: dict[str, None] = {}
+    for rec in records:
+        for k in rec.get("metrics") or {}:
+            metrics.setdefault(k, None)
+    return [*LEAD_COLUMNS, *param_names, *STATUS_COLUMNS, *metrics]
+
+
+def _rows(
+    param_names: list[str], records: Iterable[Mapping[str, Any]]
+) -> tuple[list[str], dict[str, list[Any]]]:
+    recs = sorted(records, key=lambda r: int(r["run"]))
+    cols = table_columns(param_names, recs)
+    data: dict[str, list[Any]] = {c: [] for c in cols}
+    for r in recs:
+        params = r.get("params") or {}
+        ctrl = r.get("controllers") or [None, None]
+        m = r.get("metrics") or {}
+        row = {
+            "run": int(r["run"]),
+            "cell": r.get("cell"),
+            "draw": r.get("draw"),
+            "seed": r.get("seed"),
+            "scenario": r.get("scenario"),
+            "master.controller": ctrl[0],
+            "slave.controller": ctrl[1],
+            "status": r.get("status"),
+            "message": r.get("message", ""),
+            "t_fail": math.nan if r.get("t_fail") is None else float(r["t_fail"]),
+        }
+        for name in param_names:
+            row[name] = params.get(name)
+        for c in cols:
+            if c in row:
+                data[c].append(row[c])
+            else:
+                v = m.get(c)
+                data[c].append(math.nan if v is None else float(v))
+    return cols, data
+
+
+def _uniform(values: list[Any]) -> list[Any]:
+    """A column of one type: numbers stay numbers; anything mixed becomes strings."""
+    present = [v for v in values if v is not None]
+    if all(isinstance(v, bool) for v in present) or all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in present
+    ):
+        return values
+    if all(isinstance(v, str) for v in present):
+        return values
+    return [None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in values]
+
+
+def write_table(
+    root: str | Path,
+    param_names: list[str],
+    records: Iterable[Mapping[str, Any]],
+    fmt: str = "auto",
+) -> Path:
+    """Write the table of ``records`` to ``root`` as Parquet (pyarrow) or CSV; return its path.
+
+    Parameters
+    ----------
+    fmt : str
+        ``"auto"`` (Parquet if pyarrow is installed, else CSV), ``"parquet"`` or ``"csv"``.
+        The file not written is removed, so the directory holds one current table.
+    """
+    root = Path(root)
+    cols, data = _rows(param_names, records)
+    data = {c: _uniform(v) for c, v in data.items()}
+    if fmt not in ("auto", "parquet", "csv"):
+        raise ParameterError("format", "must be 'auto', 'parquet' or 'csv'", fmt)
+    use_parquet = fmt == "parquet"
+    if fmt == "auto":
+        try:
+            import pyarrow  # noqa: F401
+
+            use_parquet = True
+        except ImportError:
+            use_parquet = False
+    if use_parquet:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        arrays = {}
+        for c in cols:
+            if c in ("run", "cell", "draw", "seed"):
+                arrays[c] = pa.array(data[c], type=pa.int64())
+            else:
+                arrays[c] = pa.array(data[c])
+        table = pa.table(arrays)
+        path = root / "results.parquet"
+        tmp = root / "results.parquet.tmp"
+        pq.write_table(table, tmp)
+        other = root / "results.csv"
+    else:
+        path = root / "results.csv"
+        tmp = root / "results.csv.tmp"
+        with tmp.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            n = len(data[cols[0]]) if cols else 0
+            for i in range(n):
+                w.writerow([_csv_cell(data[c][i]) for c in cols])
+        other = root / "results.parquet"
+    os.replace(tmp, path)
+    if other.exists():
+        other.unlink()
+    return path
+
+
+def _csv_cell(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)  # shortest round-trip form; nan, inf as Python writes them
+    return str(v)
+
+
+def read_table(root: str | Path) -> dict[str, list[Any]]:
+    """The table of a sweep directory as columns (from the journal: no extra needed).
+
+    Rows are in run-index order; the columns are those of :func:`write_table`.
+    """
+    root = Path(root)
+    store = SweepStore(root)
+    meta = store.read_spec()
+    if meta is None:
+        raise ParameterError("DIR", f"must be a sweep directory (no {SPEC} in it)", str(root))
+    names = [a["name"] for a in meta["spec"]["axes"]]
+    _cols, data = _rows(names, store.records().values())
+    return data

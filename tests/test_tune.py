@@ -1,0 +1,172 @@
+"""``teleopsim tune``: objective expressions, parameters and bounds, a tiny seeded search."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from teleopsim import ParameterError, load_scenario
+from teleopsim.cli import EXIT_INPUT, EXIT_OK, main
+from teleopsim.sweeps.tune import Objective, parse_params, tune
+
+DRAWS = """
+id = "tune-draws-v1"
+seed = 9
+runs = 2
+[[axes]]
+key = "payload.0.time"
+dist = "uniform"
+low = 0.1
+high = 0.4
+[[axes]]
+key = "base"
+values = ["paper-anftsmc-v1"]
+"""
+SHORT = ["--set", "simulation.t_end=0.5", "--set", "metrics.late_window=0.2"]
+
+
+def read_history(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+# ----------------------------------------------------------------------------- objective
+def test_objective_evaluates_metric_expressions():
+    f = Objective("slave.late_rms + 0.5 * max(slave.chattering, 2) - log10(100)")
+    assert f.names == ["slave.late_rms", "slave.chattering"]
+    assert f({"slave.late_rms": 1.0, "slave.chattering": 4.0}) == pytest.approx(1.0)
+    assert math.isnan(f({"slave.late_rms": math.nan, "slave.chattering": 4.0}))
+    assert Objective("payload.peak_error").names == ["payload.peak_error"]
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "slave.late_rmss",
+        "slave.late_rms +",
+        "__import__('os')",
+        "slave.late_rms if 1 else 2",
+        "'a'",
+        "slave.late_rms < 1",
+        "(1).real",
+        "sum([slave.late_rms])",
+    ],
+)
+def test_objective_rejects_anything_else(text):
+    with pytest.raises(ParameterError) as info:
+        Objective(text)
+    assert info.value.field == "--objective"
+
+
+# ----------------------------------------------------------------------------- parameters
+def test_params_short_names_mean_both_arms_and_bounds_parse():
+    sc = load_scenario("paper-anftsmc-v1").to_dict()
+    ps = parse_params("K,gamma_0", "K=0.5:20:log,gamma_0=1:100", sc)
+    assert [p.keys for p in ps] == [
+        ("master.controller.K", "slave.controller.K"),
+        ("master.controller.gamma_0", "slave.controller.gamma_0"),
+    ]
+    assert ps[0].log and ps[0].bounds == (math.log10(0.5), math.log10(20.0))
+    assert ps[0].value(ps[0].coord(3.0)) == pytest.approx(3.0)
+    (p,) = parse_params("slave.controller.K=1:5", None, sc)
+    assert p.keys == ("slave.controller.K",) and (p.low, p.high, p.log) == (1.0, 5.0, False)
+    (p,) = parse_params("K=1:5", None, sc, arm="slave")
+    assert p.keys == ("slave.controller.K",)
+
+
+@pytest.mark.parametrize(
+    ("params", "bounds", "field"),
+    [
+        ("K", None, "--bounds"),
+        ("K=5:1", None, "--params"),
+        ("K=0:1:log", None, "--params"),
+        ("K=a:b", None, "--params"),
+        ("Kx=1:2", None, "--params"),
+        ("c0=1:2", None, "--params"),  # an NFTSMC gain, not ANFTSMC's
+        ("K", "K=1:2,a=0:1", "--bounds"),
+        ("K=1:2,K=1:3", None, "--params"),
+        ("trajectory.kind=1:2", None, "--params"),
+    ],
+)
+def test_bad_params_and_bounds(params, bounds, field):
+    sc = load_scenario("paper-anftsmc-v1").to_dict()
+    with pytest.raises(ParameterError) as info:
+        parse_params(params, bounds, sc)
+    assert info.value.field == field
+
+
+def test_bounds_giving_invalid_scenarios_fail_before_running(tmp_path, capsys):
+    args = ["tune", "paper-anftsmc-v1", *SHORT, "--params", "alpha=1.2:2.5"]
+    args += ["--objective", "slave.late_rms", "--out", str(tmp_path / "t"), "--workers", "1"]
+    rc = main(args)
+    err = capsys.readouterr().err
+    assert rc == EXIT_INPUT and err.startswith("error: --bounds: must give valid scenarios")
+    assert not (tmp_path / "t").exists()
+
+
+# ----------------------------------------------------------------------------- the search
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory) -> tuple[Path, Path]:
+    tmp = tmp_path_factory.mktemp("tune")
+    draws = tmp / "draws.toml"
+    draws.write_text(DRAWS)
+    out = tmp / "out"
+    args = ["tune", "paper-anftsmc-v1", *SHORT, "--params", "K", "--bounds", "K=0.5:20:log"]
+    args += ["--objective", "slave.late_rms + 1e-6 * slave.chattering", "--sweep", str(draws)]
+    args += ["--maxiter", "1", "--popsize", "2", "--seed", "4", "--workers", "1", "--quiet"]
+    rc = main([*args, "--out", str(out)])
+    assert rc == EXIT_OK
+    return out, draws
+
+
+def test_tune_writes_a_runnable_best_scenario_and_the_history(tuned, capsys):
+    out, _ = tuned
+    summary = json.loads((out / "tune.json").read_text())
+    hist = read_history(out / "history.csv")
+    # baseline, the initial population (5, scipy's minimum) and one generation of 5
+    assert len(hist) == summary["evaluations"] == 11
+    assert hist[0]["kind"] == "baseline" and float(hist[0]["K"]) == 2.0
+    assert all(r["runs"] == "2" for r in hist)  # every candidate on the same two draws
+    objs = [float(r["objective"]) for r in hist]
+    assert summary["best_objective"] == min(objs) <= summary["baseline_objective"]
+    best_k = summary["best"]["K"]
+    assert 0.5 <= best_k <= 20.0
+    sc = load_scenario(out / "best.toml")
+    assert sc.id == "paper-anftsmc-v1-tuned"
+    assert sc.master.controller.K == sc.slave.controller.K == best_k
+    assert sc.simulation.t_end == 0.5  # the tuned scenario, --set included, written in full
+    assert sc.payload[0].time == 5.0  # the draws belong to the batch, not to the scenario
+    assert main(["run", str(out / "best.toml"), "--out", str(out / "run"), "--no-plots"]) == 0
+    capsys.readouterr()
+
+
+def test_tune_is_repeatable_and_parallel_gives_the_same_search(tuned, tmp_path):
+    out, draws = tuned
+    sc = load_scenario("paper-anftsmc-v1", {"simulation.t_end": 0.5, "metrics.late_window": 0.2})
+    params = parse_params("K=0.5:20:log", None, sc.to_dict())
+    res = tune(
+        sc,
+        params,
+        "slave.late_rms + 1e-6 * slave.chattering",
+        tmp_path / "pool",
+        sweep=draws,
+        maxiter=1,
+        popsize=2,
+        seed=4,
+        workers=2,
+        executor="pool",
+    )
+    a = read_history(out / "history.csv")
+    b = read_history(tmp_path / "pool" / "history.csv")
+    assert a == b  # the same candidates and the same objectives, bit for bit
+    assert res.runs == 22 and res.evaluations == 11
+
+
+def test_runs_needs_a_sweep(tmp_path, capsys):
+    args = ["tune", "paper-anftsmc-v1", *SHORT, "--params", "K=1:2", "--objective", "slave.rms"]
+    rc = main([*args, "--runs", "4", "--out", str(tmp_path / "t")])
+    assert rc == EXIT_INPUT and "--runs" in capsys.readouterr().err
