@@ -4,6 +4,7 @@
     teleopsim scenarios
     teleopsim validate FILE [--set KEY=VALUE ...]
     teleopsim reproduce [--out DIR] [--no-study]
+    teleopsim sweeps | sweep FILE | sweep-report DIR | tune SCENARIO   (teleopsim.sweeps.cli)
 
 Exit codes: 0 success, 2 invalid input (one line naming the field, the requirement and the
 value), 3 a run that diverged (its partial results are still written), 1 anything else.
