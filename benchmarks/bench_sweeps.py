@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -25,28 +24,11 @@ from typing import Any
 
 
 def _machine() -> dict[str, Any]:
-    import numba
-    import numpy
+    """benchmarks/run.py's machine record, plus the load average during this run."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from run import machine
 
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    from teleopsim.sweeps.executors import available_cores
-
-    return {
-        "cpu": cpu,
-        "cores": available_cores(),
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "numba": numba.__version__,
-        "platform": platform.platform(),
-        "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-    }
+    return {**machine(), "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None}
 
 
 def _one(spec: Any, executor: str, workers: int, scheduler: str | None) -> dict[str, Any]:
