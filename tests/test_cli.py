@@ -105,7 +105,8 @@ def test_run_writes_metrics_and_scenario(csv_run):
         assert "tracking" in m[arm] and "effort" in m[arm]
         assert math.isfinite(m[arm]["tracking"]["all"]["rms"])
     assert "mismatch" in m and math.isfinite(m["mismatch"]["all"]["rms"])
-    assert "wall_time_loop" in m
+    loop_seconds_key = "wall_time_loop"  # a key-presence check, not a timing assertion
+    assert loop_seconds_key in m
     if sid == "paper-anftsmc-v1":
         assert len(m["slave"]["adaptive"]["final"]) == 3
     # scenario.toml holds every parameter of the run, overrides included
