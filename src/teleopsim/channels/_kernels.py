@@ -69,6 +69,56 @@ def delay_eval(kind: int, p: np.ndarray, t: float) -> tuple[float, float, float]
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def _hermite_weights(s: float) -> tuple:
+    """The 18 quintic Hermite basis values at ``s`` in [0, 1]: value, d/ds and d2/ds2 of the
+    basis functions of ``y0, h v0, h^2 a0, y1, h v1, h^2 a1``, in that order."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4
+    e0 = -60.0 * s + 180.0 * s2 - 120.0 * s3
+    return (
+        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,
+        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,
+        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
+        10.0 * s3 - 15.0 * s4 + 6.0 * s5,
+        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,
+        0.5 * s3 - s4 + 0.5 * s5,
+        d0,
+        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
+        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
+        -d0,
+        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
+        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
+        e0,
+        -36.0 * s + 96.0 * s2 - 60.0 * s3,
+        1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3,
+        -e0,
+        -24.0 * s + 84.0 * s2 - 60.0 * s3,
+        3.0 * s - 12.0 * s2 + 10.0 * s3,
+    )
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _hermite_point(
+    w: tuple, h: float, hh: float, y0: float, v0: float, a0: float, y1: float, v1: float, a1: float
+) -> tuple[float, float, float]:
+    """Value and first two time derivatives of one coordinate's interpolant (weights ``w``)."""
+    A = y0
+    B = h * v0
+    C = hh * a0
+    D = y1
+    E = h * v1
+    F = hh * a1
+    return (
+        w[0] * A + w[1] * B + w[2] * C + w[3] * D + w[4] * E + w[5] * F,
+        (w[6] * A + w[7] * B + w[8] * C + w[9] * D + w[10] * E + w[11] * F) / h,
+        (w[12] * A + w[13] * B + w[14] * C + w[15] * D + w[16] * E + w[17] * F) / hh,
+    )
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def quintic_hermite(
     t0: float,
     t1: float,
@@ -85,41 +135,37 @@ def quintic_hermite(
 ) -> None:
     """Quintic Hermite interpolant on ``[t0, t1]`` and its first two derivatives at ``tau``."""
     h = t1 - t0
-    s = (tau - t0) / h
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    s5 = s4 * s
-    # basis functions (value, d/ds, d2/ds2) for y0, h v0, h^2 a0, y1, h v1, h^2 a1
-    b0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5
-    b1 = s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5
-    b2 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5
-    b3 = 10.0 * s3 - 15.0 * s4 + 6.0 * s5
-    b4 = -4.0 * s3 + 7.0 * s4 - 3.0 * s5
-    b5 = 0.5 * s3 - s4 + 0.5 * s5
-    d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4
-    d1 = 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4
-    d2 = s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4
-    d3 = -d0
-    d4 = -12.0 * s2 + 28.0 * s3 - 15.0 * s4
-    d5 = 1.5 * s2 - 4.0 * s3 + 2.5 * s4
-    e0 = -60.0 * s + 180.0 * s2 - 120.0 * s3
-    e1 = -36.0 * s + 96.0 * s2 - 60.0 * s3
-    e2 = 1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3
-    e3 = -e0
-    e4 = -24.0 * s + 84.0 * s2 - 60.0 * s3
-    e5 = 3.0 * s - 12.0 * s2 + 10.0 * s3
+    w = _hermite_weights((tau - t0) / h)
     hh = h * h
     for j in range(y0.shape[0]):
-        A = y0[j]
-        B = h * v0[j]
-        C = hh * a0[j]
-        D = y1[j]
-        E = h * v1[j]
-        F = hh * a1[j]
-        out_y[j] = b0 * A + b1 * B + b2 * C + b3 * D + b4 * E + b5 * F
-        out_v[j] = (d0 * A + d1 * B + d2 * C + d3 * D + d4 * E + d5 * F) / h
-        out_a[j] = (e0 * A + e1 * B + e2 * C + e3 * D + e4 * E + e5 * F) / hh
+        out_y[j], out_v[j], out_a[j] = _hermite_point(
+            w, h, hh, y0[j], v0[j], a0[j], y1[j], v1[j], a1[j]
+        )
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def history_interval(ht: np.ndarray, count: int, ptr: int, tau: float) -> tuple[int, float]:
+    """The history interval ``[ht[k], ht[k + 1]]`` holding ``tau``, and ``tau`` clamped to it.
+
+    ``ht[:count]`` (``count >= 2``) is non-decreasing. ``ptr`` is the previous answer: a
+    monotone sweep costs O(1) per query. Zero-length intervals (a split point that coincides
+    with a node) are skipped.
+    """
+    if ptr > count - 2:
+        ptr = count - 2
+    while ptr > 0 and ht[ptr] > tau:
+        ptr -= 1
+    while ptr < count - 2 and ht[ptr + 1] <= tau:
+        ptr += 1
+    while ptr < count - 2 and ht[ptr + 1] <= ht[ptr]:
+        ptr += 1
+    t0 = ht[ptr]
+    t1 = ht[ptr + 1]
+    if tau < t0:
+        tau = t0
+    elif tau > t1:
+        tau = t1
+    return ptr, tau
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -147,21 +193,9 @@ def history_lookup(
             out_v[j] = hdq[0, j]
             out_a[j] = hddq[0, j]
         return 0
-    if ptr > count - 2:
-        ptr = count - 2
-    while ptr > 0 and ht[ptr] > tau:
-        ptr -= 1
-    while ptr < count - 2 and ht[ptr + 1] <= tau:
-        ptr += 1
-    # skip zero-length intervals (a split point that coincides with a node)
-    while ptr < count - 2 and ht[ptr + 1] <= ht[ptr]:
-        ptr += 1
+    ptr, tau = history_interval(ht, count, ptr, tau)
     t0 = ht[ptr]
     t1 = ht[ptr + 1]
-    if tau < t0:
-        tau = t0
-    elif tau > t1:
-        tau = t1
     quintic_hermite(
         t0,
         t1,
@@ -262,3 +296,48 @@ def delayed_reference_at(
         out_dq[j] = g * iv[j]
         out_ddq[j] = g * g * ia[j] - ddT * iv[j]
     return ptr
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def delayed_reference2(
+    T: float,
+    dT: float,
+    ddT: float,
+    t: float,
+    arrived: bool,
+    ht: np.ndarray,
+    hq: np.ndarray,
+    hdq: np.ndarray,
+    hddq: np.ndarray,
+    count: int,
+    ptr: int,
+) -> tuple[int, float, float, float, float, float, float]:
+    """:func:`delayed_reference_at` for a two-joint master, on scalars (the simulation loop's).
+
+    Returns ``(ptr, q1, q2, q1', q2', q1'', q2'')`` of ``q_sd`` at ``t``, with the same
+    arithmetic as the array form.
+    """
+    if not arrived:
+        return ptr, hq[0, 0], hq[0, 1], 0.0, 0.0, 0.0, 0.0
+    tau = t - T
+    if tau < ht[0]:
+        tau = ht[0]
+    if count == 1:
+        ptr = 0
+        y1, v1, a1 = hq[0, 0], hdq[0, 0], hddq[0, 0]
+        y2, v2, a2 = hq[0, 1], hdq[0, 1], hddq[0, 1]
+    else:
+        ptr, tau = history_interval(ht, count, ptr, tau)
+        k = ptr
+        t0 = ht[k]
+        h = ht[k + 1] - t0
+        w = _hermite_weights((tau - t0) / h)
+        hh = h * h
+        y1, v1, a1 = _hermite_point(
+            w, h, hh, hq[k, 0], hdq[k, 0], hddq[k, 0], hq[k + 1, 0], hdq[k + 1, 0], hddq[k + 1, 0]
+        )
+        y2, v2, a2 = _hermite_point(
+            w, h, hh, hq[k, 1], hdq[k, 1], hddq[k, 1], hq[k + 1, 1], hdq[k + 1, 1], hddq[k + 1, 1]
+        )
+    g = 1.0 - dT
+    return ptr, y1, y2, g * v1, g * v2, g * g * a1 - ddT * v1, g * g * a2 - ddT * v2

@@ -24,22 +24,73 @@ from numba import njit
 
 TWO_LINK_PLANAR = 0
 
-# Size of the trig workspace: two-link stores cos q1, cos q2, sin q2, cos(q1 + q2).
+# Size of the trig workspace: cos q1, sin q1, cos q2, sin q2.
 N_TRIG = 4
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def trig2(kind: int, q1: float, q2: float) -> tuple[float, float, float, float]:
+    """``(cos q1, sin q1, cos q2, sin q2)``: the trigonometric functions a two-joint model uses.
+
+    Two ``sincos`` calls per evaluation; the simulation loop evaluates them once per stage and
+    shares them between the nominal model (the controller's) and the true plant.
+    """
+    return np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def terms2(
+    kind: int,
+    p: np.ndarray,
+    scale1: float,
+    scale2: float,
+    payload: float,
+    c1: float,
+    s1: float,
+    c2: float,
+    s2: float,
+    dq1: float,
+    dq2: float,
+) -> tuple[float, float, float, float, float, float, float]:
+    """``(M11, M12, M22, (C dq)_1, (C dq)_2, G1, G2)`` of a two-joint model, on scalars.
+
+    ``scale1, scale2`` multiply the nominal masses (``1 + delta_k(t)``, SPEC 3), ``payload`` is
+    added at the tip, and ``c1, s1, c2, s2`` come from :func:`trig2`. :func:`model_terms` is the
+    array form of the same function; see it for the equations.
+    """
+    m1 = p[0] * scale1
+    m2 = p[1] * scale2 + payload
+    l1 = p[2]
+    l2 = p[3]
+    g = p[4]
+    c12 = c1 * c2 - s1 * s2  # cos(q1 + q2) by the angle-sum identity: no third libm call
+    m2l2l2 = m2 * l2 * l2
+    m2l1l2 = m2 * l1 * l2
+    M12 = m2l2l2 + m2l1l2 * c2
+    h = m2l1l2 * s2
+    g2 = m2 * g * l2 * c12
+    return (
+        (m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2,
+        M12,
+        m2l2l2,
+        -h * dq2 * (2.0 * dq1 + dq2),
+        h * dq1 * dq1,
+        (m1 + m2) * g * l1 * c1 + g2,
+        g2,
+    )
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def solve2(M11: float, M12: float, M22: float, b1: float, b2: float) -> tuple[float, float]:
+    """Solve ``M x = b`` for a symmetric 2 x 2 ``M`` in closed form (as :func:`solve_spd`)."""
+    inv_det = 1.0 / (M11 * M22 - M12 * M12)
+    return (M22 * b1 - M12 * b2) * inv_det, (M11 * b2 - M12 * b1) * inv_det
 
 
 @njit(cache=True, _nrt=False)
 def model_trig(kind: int, q: np.ndarray, trig: np.ndarray) -> None:
-    """Evaluate the trigonometric functions of ``q`` the model needs, into ``trig``."""
-    if kind == TWO_LINK_PLANAR:
-        q1 = q[0]  # loaded once, so that sin and cos of q2 can share one sincos call
-        q2 = q[1]
-        c2 = np.cos(q2)
-        s2 = np.sin(q2)
-        trig[0] = np.cos(q1)
-        trig[1] = c2
-        trig[2] = s2
-        trig[3] = np.cos(q1 + q2)
+    """:func:`trig2` of ``q`` into ``trig = [cos q1, sin q1, cos q2, sin q2]``."""
+    trig[0], trig[1], trig[2], trig[3] = trig2(kind, q[0], q[1])
 
 
 @njit(cache=True, _nrt=False)
@@ -55,6 +106,8 @@ def model_terms(
     G: np.ndarray,
 ) -> None:
     """Mass matrix ``M``, Coriolis/centrifugal vector ``C(q, dq) dq`` and gravity ``G``.
+
+    The array form of :func:`terms2`, for the Python API and the tests.
 
     Parameters
     ----------
@@ -83,28 +136,11 @@ def model_terms(
         h = m2 l1 l2 sin q2,   C dq = (-2 h dq1 dq2 - h dq2^2,  h dq1^2)
         G1 = (m1 + m2) g l1 cos q1 + m2 g l2 cos(q1 + q2),   G2 = m2 g l2 cos(q1 + q2)
     """
-    if kind == TWO_LINK_PLANAR:
-        m1 = p[0] * mass_scale[0]
-        m2 = p[1] * mass_scale[1] + payload
-        l1 = p[2]
-        l2 = p[3]
-        g = p[4]
-        c1 = trig[0]
-        c2 = trig[1]
-        s2 = trig[2]
-        c12 = trig[3]
-        m2l2l2 = m2 * l2 * l2
-        m2l1l2 = m2 * l1 * l2
-        M[0, 0] = (m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2
-        M[0, 1] = m2l2l2 + m2l1l2 * c2
-        M[1, 0] = M[0, 1]
-        M[1, 1] = m2l2l2
-        h = m2l1l2 * s2
-        Cdq[0] = -h * dq[1] * (2.0 * dq[0] + dq[1])
-        Cdq[1] = h * dq[0] * dq[0]
-        g2 = m2 * g * l2 * c12
-        G[0] = (m1 + m2) * g * l1 * c1 + g2
-        G[1] = g2
+    M[0, 0], M[0, 1], M[1, 1], Cdq[0], Cdq[1], G[0], G[1] = terms2(
+        kind, p, mass_scale[0], mass_scale[1], payload, trig[0], trig[1], trig[2], trig[3],
+        dq[0], dq[1],
+    )  # fmt: skip
+    M[1, 0] = M[0, 1]
 
 
 @njit(cache=True, _nrt=False, inline="always")

@@ -52,9 +52,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from teleopsim.channels._kernels import delay_eval, delayed_reference_at
-from teleopsim.controllers._kernels import NX, control_law, project_state
-from teleopsim.models._kernels import N_TRIG, model_terms, model_trig, solve_spd
+from teleopsim.channels._kernels import delay_eval, delayed_reference2
+from teleopsim.controllers._kernels import NX, control_law2, project_state
+from teleopsim.models._kernels import solve2, terms2, trig2
 
 # run status codes
 OK = 0
@@ -231,163 +231,80 @@ def _reference(
     hddq: np.ndarray,
     hcount: int,
     ptr: int,
-    qr: np.ndarray,
-    dqr: np.ndarray,
-    ddqr: np.ndarray,
-    iv: np.ndarray,
-    ia: np.ndarray,
-) -> int:
-    """The reference of ``arm`` at ``t`` (time slot ``k``) into ``qr, dqr, ddqr``.
+) -> tuple[int, float, float, float, float, float, float]:
+    """The reference of ``arm`` at ``t`` (time slot ``k``): ``(ptr, qr1, qr2, qr1', ...)``.
 
     ``q_md(t)`` for the master, the channel's for the slave; before the first sample arrives
-    the slave holds the first sample with zero derivatives. Returns the history pointer.
+    the slave holds the first sample with zero derivatives. ``ptr`` is the history pointer.
     """
-    n = qr.shape[0]
     if arm == 0:
-        for j in range(n):
-            qr[j] = val[k, j]
-            dqr[j] = dval[k, j]
-            ddqr[j] = ddval[k, j]
-        return ptr
+        return ptr, val[k, 0], val[k, 1], dval[k, 0], dval[k, 1], ddval[k, 0], ddval[k, 1]
     T = slot_T[k, 0]
     dT = slot_T[k, 1]
     ddT = slot_T[k, 2]
     if ref_source == REF_MASTER:
-        return delayed_reference_at(
-            T, dT, ddT, t, arrived, ht, hq, hdq, hddq, hcount, ptr, qr, dqr, ddqr, iv, ia
-        )
+        return delayed_reference2(T, dT, ddT, t, arrived, ht, hq, hdq, hddq, hcount, ptr)
     # REF_DESIRED: the desired trajectory, delayed, with the same hold and chain rule
     if not arrived:
-        for j in range(n):
-            qr[j] = _sin4(tab, j, 0.0)[0]
-            dqr[j] = 0.0
-            ddqr[j] = 0.0
-        return ptr
+        return ptr, _sin4(tab, 0, 0.0)[0], _sin4(tab, 1, 0.0)[0], 0.0, 0.0, 0.0, 0.0
     tau = max(t - T, 0.0)
     g = 1.0 - dT
-    for j in range(n):
-        y, yd, ydd = _sin4(tab, j, tau)
-        qr[j] = y
-        dqr[j] = g * yd
-        ddqr[j] = g * g * ydd - ddT * yd
-    return ptr
+    y1, yd1, ydd1 = _sin4(tab, 0, tau)
+    y2, yd2, ydd2 = _sin4(tab, 1, tau)
+    return ptr, y1, y2, g * yd1, g * yd2, g * g * ydd1 - ddT * yd1, g * g * ydd2 - ddT * yd2
 
 
 # --- one arm ---------------------------------------------------------------------------------
-# The loop takes views of one arm's rows (its state Y[a], stages K[a], parameters, held control):
-# without reference counting, a view costs a few instructions.
+# An arm's state row is Y[a] = [q1, q2, q1', q2', xc0, xc1, xc2] and its stages K[a, st] the
+# derivatives of the same entries. Everything per evaluation is scalar: two joints, no loops
+# over joints, no workspaces, nothing for the compiler to keep in memory.
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _stage_state(
-    st: int, hs: float, rk_a: np.ndarray, Ya: np.ndarray, Ka: np.ndarray, ys: np.ndarray
-) -> None:
-    """The state of Runge-Kutta stage ``st`` into ``ys``: ``Ya + hs sum_jj rk_a[st, jj] Ka[jj]``.
+def _stage_q(
+    st: int, hs: float, rk_a: np.ndarray, Ya: np.ndarray, Ka: np.ndarray
+) -> tuple[float, float, float, float]:
+    """``(q1, q2, q1', q2')`` of Runge-Kutta stage ``st``: ``Ya + hs sum_jj rk_a[st, jj] Ka[jj]``.
 
     Summed over ``jj`` in order; stage 0 is ``Ya`` itself.
     """
-    D = ys.shape[0]
-    for d in range(D):
-        ys[d] = Ya[d]
+    y0 = Ya[0]
+    y1 = Ya[1]
+    y2 = Ya[2]
+    y3 = Ya[3]
     for jj in range(st):
         w = hs * rk_a[st, jj]
-        for d in range(D):
-            ys[d] += w * Ka[jj, d]
+        y0 += w * Ka[jj, 0]
+        y1 += w * Ka[jj, 1]
+        y2 += w * Ka[jj, 2]
+        y3 += w * Ka[jj, 3]
+    return y0, y1, y2, y3
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _advance(hs: float, rk_b: np.ndarray, Ya: np.ndarray, Ka: np.ndarray, dy: np.ndarray) -> None:
-    """Complete a step: ``Ya += hs sum_st rk_b[st] Ka[st]`` (``dy`` is a workspace)."""
-    D = Ya.shape[0]
+def _stage_xc(
+    st: int, hs: float, rk_a: np.ndarray, Ya: np.ndarray, Ka: np.ndarray
+) -> tuple[float, float, float]:
+    """The controller state of stage ``st`` (continuous mode), as :func:`_stage_q`."""
+    x0 = Ya[4]
+    x1 = Ya[5]
+    x2 = Ya[6]
+    for jj in range(st):
+        w = hs * rk_a[st, jj]
+        x0 += w * Ka[jj, 4]
+        x1 += w * Ka[jj, 5]
+        x2 += w * Ka[jj, 6]
+    return x0, x1, x2
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _advance(hs: float, rk_b: np.ndarray, Ya: np.ndarray, Ka: np.ndarray, D: int) -> None:
+    """Complete a step: ``Ya[d] += hs sum_st rk_b[st] Ka[st, d]`` for ``d < D``."""
     for d in range(D):
-        dy[d] = 0.0
-    for st in range(rk_b.shape[0]):
-        b = rk_b[st]
-        for d in range(D):
-            dy[d] += b * Ka[st, d]
-    for d in range(D):
-        Ya[d] += hs * dy[d]
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _control(
-    model_kind: int,
-    mp: np.ndarray,
-    ctrl_kind: int,
-    cp: np.ndarray,
-    q: np.ndarray,
-    dq: np.ndarray,
-    xc: np.ndarray,
-    qr: np.ndarray,
-    dqr: np.ndarray,
-    ddqr: np.ndarray,
-    trig: np.ndarray,
-    M0: np.ndarray,
-    Cdq0: np.ndarray,
-    G0: np.ndarray,
-    ones: np.ndarray,
-    e1: np.ndarray,
-    e2: np.ndarray,
-    u: np.ndarray,
-    s: np.ndarray,
-    dxc: np.ndarray,
-    v: np.ndarray,
-) -> None:
-    """The control ``u``, sliding variable ``s`` and controller state derivative ``dxc``.
-
-    At the state ``(q, dq, xc)`` and reference ``(qr, dqr, ddqr)``, from the nominal model at
-    ``trig`` (:func:`model_trig` of ``q``, shared with :func:`_dynamics`).
-    """
-    n = q.shape[0]
-    model_terms(model_kind, mp, ones, 0.0, trig, dq, M0, Cdq0, G0)
-    for j in range(n):
-        e1[j] = qr[j] - q[j]
-        e2[j] = dqr[j] - dq[j]
-    control_law(ctrl_kind, cp, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0, u, s, dxc, v)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _dynamics(
-    k: int,
-    mrow: int,
-    drow: int,
-    continuous: bool,
-    payload: float,
-    model_kind: int,
-    mp: np.ndarray,
-    dq: np.ndarray,
-    val: np.ndarray,
-    u: np.ndarray,
-    dxc: np.ndarray,
-    dy: np.ndarray,
-    trig: np.ndarray,
-    M: np.ndarray,
-    Cdq: np.ndarray,
-    G: np.ndarray,
-    scale: np.ndarray,
-    rhs: np.ndarray,
-    acc: np.ndarray,
-    L: np.ndarray,
-) -> None:
-    """Time derivative ``dy`` of one arm's state ``[q, q', xc]`` under the control ``u``.
-
-    The plant is the true model at ``trig`` (:func:`model_trig` of the stage's ``q``) and
-    velocity ``dq``: mass perturbations and disturbances at the time of slot ``k`` (sine table
-    rows from ``mrow`` and ``drow``), ``payload`` at the tip. The controller state's derivative
-    is ``dxc`` in continuous mode and zero in zoh mode.
-    """
-    n = dq.shape[0]
-    for m in range(scale.shape[0]):
-        scale[m] = 1.0 + val[k, mrow + m]
-    model_terms(model_kind, mp, scale, payload, trig, dq, M, Cdq, G)
-    for j in range(n):
-        rhs[j] = u[j] + val[k, drow + j] - Cdq[j] - G[j]
-    solve_spd(M, rhs, acc, L)
-    for j in range(n):
-        dy[j] = dq[j]
-        dy[n + j] = acc[j]
-    for c in range(dxc.shape[0]):
-        dy[2 * n + c] = dxc[c] if continuous else 0.0
+        acc = 0.0
+        for st in range(rk_b.shape[0]):
+            acc += rk_b[st] * Ka[st, d]
+        Ya[d] += hs * acc
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -402,12 +319,13 @@ def _push_history(
     hddq: np.ndarray,
 ) -> None:
     """Store the master's sample ``(t, q, q', q'')`` as history row ``c`` (``q''``: stage 1)."""
-    n = hq.shape[1]
     ht[c] = t
-    for j in range(n):
-        hq[c, j] = Y[0, j]
-        hdq[c, j] = Y[0, n + j]
-        hddq[c, j] = K[0, 0, n + j]
+    hq[c, 0] = Y[0, 0]
+    hq[c, 1] = Y[0, 1]
+    hdq[c, 0] = Y[0, 2]
+    hdq[c, 1] = Y[0, 3]
+    hddq[c, 0] = K[0, 0, 2]
+    hddq[c, 1] = K[0, 0, 3]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -418,11 +336,11 @@ def _log_row(
     T: float,
     pay: float,
     Ya: np.ndarray,
-    qr: np.ndarray,
-    dqr: np.ndarray,
-    u: np.ndarray,
-    s: np.ndarray,
-    scale: np.ndarray,
+    ref: tuple,
+    ua: np.ndarray,
+    sa: np.ndarray,
+    scale1: float,
+    scale2: float,
     log_t: np.ndarray,
     log_T: np.ndarray,
     log_q: np.ndarray,
@@ -435,22 +353,30 @@ def _log_row(
     log_scale: np.ndarray,
     log_payload: np.ndarray,
 ) -> None:
-    """Write arm ``a``'s log row ``r`` (and, for the master, the time ``t`` and delay ``T``)."""
-    n = qr.shape[0]
+    """Write arm ``a``'s log row ``r`` (and, for the master, the time ``t`` and delay ``T``).
+
+    ``ref`` is ``(qr1, qr2, qr1', qr2')``.
+    """
     if a == 0:
         log_t[r] = t
         log_T[r] = T
-    for j in range(n):
-        log_q[a, r, j] = Ya[j]
-        log_dq[a, r, j] = Ya[n + j]
-        log_qr[a, r, j] = qr[j]
-        log_dqr[a, r, j] = dqr[j]
-        log_u[a, r, j] = u[j]
-        log_s[a, r, j] = s[j]
-    for c in range(NX):
-        log_xc[a, r, c] = Ya[2 * n + c]
-    for m in range(scale.shape[0]):
-        log_scale[a, r, m] = scale[m]
+    log_q[a, r, 0] = Ya[0]
+    log_q[a, r, 1] = Ya[1]
+    log_dq[a, r, 0] = Ya[2]
+    log_dq[a, r, 1] = Ya[3]
+    log_qr[a, r, 0] = ref[0]
+    log_qr[a, r, 1] = ref[1]
+    log_dqr[a, r, 0] = ref[2]
+    log_dqr[a, r, 1] = ref[3]
+    log_u[a, r, 0] = ua[0]
+    log_u[a, r, 1] = ua[1]
+    log_s[a, r, 0] = sa[0]
+    log_s[a, r, 1] = sa[1]
+    log_xc[a, r, 0] = Ya[4]
+    log_xc[a, r, 1] = Ya[5]
+    log_xc[a, r, 2] = Ya[6]
+    log_scale[a, r, 0] = scale1
+    log_scale[a, r, 1] = scale2
     log_payload[a, r] = pay
 
 
@@ -485,14 +411,12 @@ def _loop(
     table: tuple,
     slots: tuple,
     state: tuple,
-    work: tuple,
 ) -> tuple[int, int, float, int]:
     """The stepping loop of :func:`run_kernel`, on the workspaces it allocated.
 
     ``logs`` and ``history`` are run_kernel's output and history arrays, ``table`` the output
-    of :func:`_sine_table`, ``slots`` the time slots (:func:`_fill_slot`), ``state`` the arms'
-    states ``Y``, stages ``K`` and held controls ``U, Sv, DXC``, and ``work`` the workspaces of
-    the arm being advanced, among them ``ys``, the state at a stage. Returns what
+    of :func:`_sine_table`, ``slots`` the time slots (:func:`_fill_slot`) and ``state`` the
+    arms' states ``Y``, stages ``K`` and held controls ``U, Sv, DXC``. Returns what
     :func:`run_kernel` returns.
     """
     log_t, log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale, log_payload = (
@@ -502,17 +426,11 @@ def _loop(
     tab, uidx, uw, uphi, ucos = table
     slot_t, slot_T, val, dval, ddval, sn, cs, stime, sslot = slots
     Y, K, U, Sv, DXC = state
-    (
-        ys, qr, dqr, ddqr, iv, ia, trig, M, Cdq, G, M0, Cdq0, G0, L, scale, ones, e1, e2, rhs,
-        acc, v, dy,
-    ) = work  # fmt: skip
-    n = q0.shape[1]
+    n = 2
     S = rk_b.shape[0]
-    NM = scale.shape[0]
+    NM = 2
+    D = 2 * n + NX if continuous else 2 * n  # the entries a step advances
     Tc = h * n_sub
-    qs = ys[:n]  # the stage state ys = [q, q', xc]
-    dqs = ys[n : 2 * n]
-    xcs = ys[2 * n :]
     for a in range(2):
         for j in range(n):
             Y[a, j] = q0[a, j]
@@ -589,14 +507,18 @@ def _loop(
             drow = n + 2 * NM + a * n  # its disturbance rows
             pay_a = _payload(payload_ev, a, ta)
             arrived_a = a == 0 or _arrived(slot_t, slot_T, 0)
-            rk = -1  # slot of the reference now in qr, dqr, ddqr (-1: none yet)
+            rk = -1  # slot of the reference now in ref (-1: none yet)
             r_arrived = False  # ... and whether it was computed as arrived
+            ref = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # qr1, qr2, qr1', qr2', qr1'', qr2''
+            pay = pay_a
+            scale1 = 1.0
+            scale2 = 1.0
             # evaluations st = 1..S-1: stages 2..S of the step (stage 1 was evaluated at the
             # node ta); st = S: the node tb, whose evaluation is the first stage of the next
             # step, with the control update at a control instant. t = 0 has only the node.
             for st in range(1 if i >= 0 else S, S + 1):
                 if st == S and i >= 0:  # complete the step
-                    _advance(hs, rk_b, Ya, Ka, dy)
+                    _advance(hs, rk_b, Ya, Ka, D)
                     if continuous:
                         project_state(ck, cp, Ya[2 * n :])
                     # divergence check
@@ -611,10 +533,9 @@ def _loop(
                         fail_arm = a
                         break
                 kst = st if st < S else 0  # the stage this evaluates (the node: stage 1, Ya)
-                _stage_state(kst, hs, rk_a, Ya, Ka, ys)
+                q1, q2, dq1, dq2 = _stage_q(kst, hs, rk_a, Ya, Ka)
                 if st < S:
                     k = sslot[st]
-                    pay = pay_a
                     arrived = arrived_a
                     control = continuous
                 else:
@@ -623,29 +544,59 @@ def _loop(
                     arrived = a == 0 or _arrived(slot_t, slot_T, kb)
                     control = continuous or at_control
                 if k != rk or arrived != r_arrived:
-                    hptr = _reference(
+                    res = _reference(
                         a, stime[st], k, arrived, ref_source, tab, slot_T, val, dval, ddval, ht,
-                        hq, hdq, hddq, hcount, hptr, qr, dqr, ddqr, iv, ia,
+                        hq, hdq, hddq, hcount, hptr,
                     )  # fmt: skip
+                    hptr = res[0]
+                    ref = (res[1], res[2], res[3], res[4], res[5], res[6])
                     rk = k
                     r_arrived = arrived
-                model_trig(model_kind, qs, trig)  # shared by control and dynamics
+                # trigonometric functions, shared by the nominal model and the plant
+                c1, s1, c2, s2 = trig2(model_kind, q1, q2)
                 if control:
-                    _control(
-                        model_kind, mp, ck, cp, qs, dqs, xcs, qr, dqr, ddqr, trig, M0, Cdq0, G0,
-                        ones, e1, e2, ua, sa, dxca, v,
+                    if continuous:
+                        x0, x1, x2 = _stage_xc(kst, hs, rk_a, Ya, Ka)
+                    else:
+                        x0, x1, x2 = Ya[4], Ya[5], Ya[6]
+                    M11, M12, M22, C1, C2, G1, G2 = terms2(
+                        model_kind, mp, 1.0, 1.0, 0.0, c1, s1, c2, s2, dq1, dq2
+                    )
+                    ua[0], ua[1], sa[0], sa[1], dxca[0], dxca[1], dxca[2] = control_law2(
+                        ck, cp, x0, x1, x2, q1, q2, dq1, dq2, ref[0] - q1, ref[1] - q2,
+                        ref[2] - dq1, ref[3] - dq2, ref[4], ref[5], M11, M12, M22, C1, C2, G1,
+                        G2,
                     )  # fmt: skip
-                _dynamics(
-                    k, mrow, drow, continuous, pay, model_kind, mp, dqs, val, ua, dxca, Ka[kst],
-                    trig, M, Cdq, G, scale, rhs, acc, L,
-                )  # fmt: skip
+                # the plant: the true model, perturbed, with the disturbance and payload
+                scale1 = 1.0 + val[k, mrow]
+                scale2 = 1.0 + val[k, mrow + 1]
+                M11, M12, M22, C1, C2, G1, G2 = terms2(
+                    model_kind, mp, scale1, scale2, pay, c1, s1, c2, s2, dq1, dq2
+                )
+                acc1, acc2 = solve2(
+                    M11,
+                    M12,
+                    M22,
+                    ua[0] + val[k, drow] - C1 - G1,
+                    ua[1] + val[k, drow + 1] - C2 - G2,
+                )
+                Ks = Ka[kst]
+                Ks[0] = dq1
+                Ks[1] = dq2
+                Ks[2] = acc1
+                Ks[3] = acc2
+                if continuous:
+                    Ks[4] = dxca[0]
+                    Ks[5] = dxca[1]
+                    Ks[6] = dxca[2]
             if status != OK:
                 break
             # node tb: logging, Euler update of xc at a control instant (zoh), history
             if do_log:
                 _log_row(
-                    a, r, jrow * Tc, slot_T[kb, 0], pay, Ya, qr, dqr, ua, sa, scale, log_t, log_T,
-                    log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale, log_payload,
+                    a, r, jrow * Tc, slot_T[kb, 0], pay, Ya, ref, ua, sa, scale1, scale2, log_t,
+                    log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale,
+                    log_payload,
                 )  # fmt: skip
                 if a == 1:
                     n_logged = r + 1
@@ -778,7 +729,8 @@ def run_kernel(
     """
     n = q0.shape[1]
     S = rk_b.shape[0]
-    NM = mass_pert.shape[1]
+    if n != 2 or mass_pert.shape[1] != 2:
+        raise ValueError("the compiled loop simulates two-joint arms with two masses")
     # every workspace of the loop is allocated here, so that the loop itself allocates nothing
     tab, uidx, uw, uphi, ucos = _sine_table(traj, mass_pert, dist)
     NS = S + 1  # distinct times of a step at most: its start, its stage times, its end
@@ -801,30 +753,6 @@ def run_kernel(
         np.zeros((2, n)),  # Sv: its sliding variable
         np.zeros((2, NX)),  # DXC: its controller state derivative
     )
-    work = (
-        np.zeros(D),  # ys: state of the arm being advanced at a stage
-        np.zeros(n),  # qr: its reference
-        np.zeros(n),  # dqr
-        np.zeros(n),  # ddqr
-        np.zeros(n),  # iv: interpolation workspaces
-        np.zeros(n),  # ia
-        np.zeros(N_TRIG),  # trig
-        np.zeros((n, n)),  # M: true model
-        np.zeros(n),  # Cdq
-        np.zeros(n),  # G
-        np.zeros((n, n)),  # M0: nominal model
-        np.zeros(n),  # Cdq0
-        np.zeros(n),  # G0
-        np.zeros((n, n)),  # L: Cholesky workspace
-        np.ones(NM),  # scale: mass multipliers
-        np.ones(NM),  # ones: nominal masses
-        np.zeros(n),  # e1
-        np.zeros(n),  # e2
-        np.zeros(n),  # rhs
-        np.zeros(n),  # acc
-        np.zeros(n),  # v
-        np.zeros(D),  # dy: state increment of a step
-    )
     logs = (
         log_t, log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale,
         log_payload,
@@ -832,5 +760,5 @@ def run_kernel(
     return _loop(
         model_kind, model_p, payload_ev, ctrl_kind, ctrl_p, ctrl_x0, delay_kind, delay_p,
         ref_source, q0, dq0, h, n_sub, n_ctrl, continuous, rk_a, rk_b, rk_c, splits, log_every,
-        dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi, ucos), slots, state, work,
+        dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi, ucos), slots, state,
     )  # fmt: skip

@@ -65,7 +65,8 @@ def _terms(p, scale, payload, q, dq):
     m1 = p[0] * scale[0]
     m2 = p[1] * scale[1] + payload
     l1, l2, g = p[2], p[3], p[4]
-    c1, c2, s2, c12 = math.cos(q[0]), math.cos(q[1]), math.sin(q[1]), math.cos(q[0] + q[1])
+    c1, s1, c2, s2 = math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1])
+    c12 = c1 * c2 - s1 * s2  # cos(q1 + q2), as models._kernels.model_trig
     m2l2l2 = m2 * l2 * l2
     m2l1l2 = m2 * l1 * l2
     M = [[(m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2, m2l2l2 + m2l1l2 * c2], [0.0, m2l2l2]]
@@ -90,8 +91,21 @@ def _sign(s, b):
     return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
 
 
+def _apow(ax, pw):
+    """``ax ** pw`` for ``ax >= 0``, as ``controllers._kernels.apow`` (exact for 1, 2, 0.5)."""
+    if pw == 1.0:
+        return ax
+    if pw == 2.0:
+        return ax * ax
+    if pw == 0.5:
+        return math.sqrt(ax)
+    if pw == 1.5:
+        return ax * math.sqrt(ax)
+    return ax**pw
+
+
 def _sig(x, pw):
-    return x**pw if x > 0.0 else (-((-x) ** pw) if x < 0.0 else 0.0)
+    return _apow(x, pw) if x > 0.0 else (-_apow(-x, pw) if x < 0.0 else 0.0)
 
 
 def _control(ctrl, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0):
@@ -132,12 +146,12 @@ def _control(ctrl, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0):
         s.append(sj)
         v.append(
             ddqr[j]
-            + inv_aK2 * _sig(e2[j], 2.0 - al) * (1.0 + be * K1 * abs(e1[j]) ** (be - 1.0))
+            + inv_aK2 * _sig(e2[j], 2.0 - al) * (1.0 + be * K1 * _apow(abs(e1[j]), be - 1.0))
             + K * sj
             + rho * sw
         )  # (7) + (9)/(16)
         if kind == "anftsmc" and abs(sj) > ctrl.dead_zone:
-            w += sj * sw * abs(e2[j]) ** (al - 1.0)
+            w += sj * sw * _apow(abs(e2[j]), al - 1.0)
     u = _apply_m0(v, M0, Cdq0, G0)
     if kind != "anftsmc":
         return u, s, [0.0, 0.0, 0.0]
