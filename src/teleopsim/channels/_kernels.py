@@ -69,53 +69,41 @@ def delay_eval(kind: int, p: np.ndarray, t: float) -> tuple[float, float, float]
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _hermite_weights(s: float) -> tuple:
-    """The 18 quintic Hermite basis values at ``s`` in [0, 1]: value, d/ds and d2/ds2 of the
-    basis functions of ``y0, h v0, h^2 a0, y1, h v1, h^2 a1``, in that order."""
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    s5 = s4 * s
-    d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4
-    e0 = -60.0 * s + 180.0 * s2 - 120.0 * s3
-    return (
-        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,
-        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,
-        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
-        10.0 * s3 - 15.0 * s4 + 6.0 * s5,
-        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,
-        0.5 * s3 - s4 + 0.5 * s5,
-        d0,
-        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
-        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
-        -d0,
-        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
-        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
-        e0,
-        -36.0 * s + 96.0 * s2 - 60.0 * s3,
-        1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3,
-        -e0,
-        -24.0 * s + 84.0 * s2 - 60.0 * s3,
-        3.0 * s - 12.0 * s2 + 10.0 * s3,
-    )
-
-
-@njit(cache=True, _nrt=False, inline="always")
 def _hermite_point(
-    w: tuple, h: float, hh: float, y0: float, v0: float, a0: float, y1: float, v1: float, a1: float
+    s: float,
+    h: float,
+    ih: float,
+    y0: float,
+    v0: float,
+    a0: float,
+    y1: float,
+    v1: float,
+    a1: float,
 ) -> tuple[float, float, float]:
-    """Value and first two time derivatives of one coordinate's interpolant (weights ``w``)."""
-    A = y0
+    """The quintic Hermite interpolant of one coordinate and its two time derivatives.
+
+    On an interval of length ``h`` (``ih = 1 / h``) at ``s = (tau - t0) / h`` in [0, 1], with
+    the samples ``(y, v, a)`` at both ends. The quintic ``y(s) = A + B s + C/2 s^2 + c3 s^3 +
+    c4 s^4 + c5 s^5`` with ``A = y0, B = h v0, C = h^2 a0`` matches ``y1, h v1, h^2 a1`` at
+    ``s = 1`` when, with ``P = y1 - A - B - C/2``, ``Q = h v1 - B - C``, ``R = h^2 a1 - C``::
+
+        c3 = 10 P - 4 Q + R/2,   c4 = -15 P + 7 Q - R,   c5 = 6 P - 3 Q + R/2
+
+    It and its derivatives are evaluated by Horner's rule (about 60 flops per coordinate).
+    """
+    hh = h * h
     B = h * v0
     C = hh * a0
-    D = y1
-    E = h * v1
-    F = hh * a1
-    return (
-        w[0] * A + w[1] * B + w[2] * C + w[3] * D + w[4] * E + w[5] * F,
-        (w[6] * A + w[7] * B + w[8] * C + w[9] * D + w[10] * E + w[11] * F) / h,
-        (w[12] * A + w[13] * B + w[14] * C + w[15] * D + w[16] * E + w[17] * F) / hh,
-    )
+    P = y1 - y0 - B - 0.5 * C
+    Q = h * v1 - B - C
+    R = hh * a1 - C
+    c3 = 10.0 * P - 4.0 * Q + 0.5 * R
+    c4 = -15.0 * P + 7.0 * Q - R
+    c5 = 6.0 * P - 3.0 * Q + 0.5 * R
+    y = y0 + s * (B + s * (0.5 * C + s * (c3 + s * (c4 + s * c5))))
+    dy = B + s * (C + s * (3.0 * c3 + s * (4.0 * c4 + s * (5.0 * c5))))
+    ddy = C + s * (6.0 * c3 + s * (12.0 * c4 + s * (20.0 * c5)))
+    return y, dy * ih, ddy * (ih * ih)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -133,13 +121,16 @@ def quintic_hermite(
     out_v: np.ndarray,
     out_a: np.ndarray,
 ) -> None:
-    """Quintic Hermite interpolant on ``[t0, t1]`` and its first two derivatives at ``tau``."""
+    """Quintic Hermite interpolant on ``[t0, t1]`` and its first two derivatives at ``tau``.
+
+    Matches position, velocity and acceleration at both ends (:func:`_hermite_point`).
+    """
     h = t1 - t0
-    w = _hermite_weights((tau - t0) / h)
-    hh = h * h
+    ih = 1.0 / h
+    s = (tau - t0) * ih
     for j in range(y0.shape[0]):
         out_y[j], out_v[j], out_a[j] = _hermite_point(
-            w, h, hh, y0[j], v0[j], a0[j], y1[j], v1[j], a1[j]
+            s, h, ih, y0[j], v0[j], a0[j], y1[j], v1[j], a1[j]
         )
 
 
@@ -331,13 +322,13 @@ def delayed_reference2(
         k = ptr
         t0 = ht[k]
         h = ht[k + 1] - t0
-        w = _hermite_weights((tau - t0) / h)
-        hh = h * h
+        ih = 1.0 / h
+        s = (tau - t0) * ih
         y1, v1, a1 = _hermite_point(
-            w, h, hh, hq[k, 0], hdq[k, 0], hddq[k, 0], hq[k + 1, 0], hdq[k + 1, 0], hddq[k + 1, 0]
+            s, h, ih, hq[k, 0], hdq[k, 0], hddq[k, 0], hq[k + 1, 0], hdq[k + 1, 0], hddq[k + 1, 0]
         )
         y2, v2, a2 = _hermite_point(
-            w, h, hh, hq[k, 1], hdq[k, 1], hddq[k, 1], hq[k + 1, 1], hdq[k + 1, 1], hddq[k + 1, 1]
+            s, h, ih, hq[k, 1], hdq[k, 1], hddq[k, 1], hq[k + 1, 1], hdq[k + 1, 1], hddq[k + 1, 1]
         )
     g = 1.0 - dT
     return ptr, y1, y2, g * v1, g * v2, g * g * a1 - ddT * v1, g * g * a2 - ddT * v2

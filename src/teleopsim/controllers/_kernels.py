@@ -39,24 +39,20 @@ NP = 16  # length of every controller parameter vector
 NX = 3  # length of every controller state vector (ANFTSMC: c0_hat, c1_hat, c2_hat)
 
 
-@njit(cache=True, _nrt=False)
+# The switching functions below are written without branches on the sign of their argument:
+# on a sliding surface that sign flips from sample to sample, and each mispredicted branch
+# costs more than the arithmetic. They return the same numbers as the branching definitions.
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def _switch(s: float, b: float) -> float:
-    """``sign(s)`` if ``b == 0``, else ``sat(s / b)``."""
-    if b > 0.0:
-        r = s / b
-        if r > 1.0:
-            return 1.0
-        if r < -1.0:
-            return -1.0
-        return r
-    if s > 0.0:
-        return 1.0
-    if s < 0.0:
-        return -1.0
-    return 0.0
+    """``sign(s)`` (0 at 0) if ``b == 0``, else ``sat(s / b)``."""
+    if b > 0.0:  # fixed for a run: predictable
+        return min(max(s / b, -1.0), 1.0)
+    return (1.0 if s > 0.0 else 0.0) - (1.0 if s < 0.0 else 0.0)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def apow(ax: float, power: float) -> float:
     """``ax ** power`` for ``ax >= 0``, with the paper's exponents computed without ``pow``.
 
@@ -76,14 +72,10 @@ def apow(ax: float, power: float) -> float:
     return ax**power
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
 def _sig(x: float, power: float) -> float:
-    """``sig^power(x) = |x|^power sign(x)`` (with :func:`apow`)."""
-    if x > 0.0:
-        return apow(x, power)
-    if x < 0.0:
-        return -apow(-x, power)
-    return 0.0
+    """``sig^power(x) = |x|^power sign(x)`` (with :func:`apow`; ``power > 0``)."""
+    return np.copysign(apow(abs(x), power), x)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -113,21 +105,13 @@ def _ftsm_joint(
     ae2 = abs(e2)
     sj = e1 + K1 * _sig(e1, beta) + K2 * _sig(e2, alpha)
     sw = _switch(sj, b)
-    # sig^(2 - alpha)(e2), as _sig computes it
-    pe = 0.0
-    if e2 > 0.0:
-        pe = apow(ae2, 2.0 - alpha)
-        sig_e2 = pe
-    elif e2 < 0.0:
-        pe = apow(ae2, 2.0 - alpha)
-        sig_e2 = -pe
-    else:
-        sig_e2 = 0.0
+    pe = apow(ae2, 2.0 - alpha)
+    sig_e2 = np.copysign(pe, e2)  # sig^(2 - alpha)(e2), as _sig computes it
     v = ddqr + inv_aK2 * sig_e2 * (1.0 + beta * K1 * apow(ae1, beta - 1.0)) + K * sj + rho * sw
     w = 0.0
     if adaptive and abs(sj) > dz:
         # with sat(s/b) for sign(s) when b > 0
-        pw = pe if shared and e2 != 0.0 else apow(ae2, alpha - 1.0)
+        pw = pe if shared else apow(ae2, alpha - 1.0)
         w = sj * sw * pw
     return sj, v, w
 

@@ -182,49 +182,25 @@ def _apply_m0(v, M0, Cdq0, G0):
 
 
 def _hermite(t0, t1, y0, v0, a0, y1, v1, a1, tau):
-    """Quintic Hermite interpolant and its first two derivatives, as the kernel's."""
+    """Quintic Hermite interpolant and its first two derivatives, as the kernel's (Horner form
+    of ``channels._kernels._hermite_point``)."""
     h = t1 - t0
-    s = (tau - t0) / h
-    s2, s3 = s * s, s * s * s
-    s4 = s3 * s
-    s5 = s4 * s
-    b = (
-        1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5,
-        s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5,
-        0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5,
-        10.0 * s3 - 15.0 * s4 + 6.0 * s5,
-        -4.0 * s3 + 7.0 * s4 - 3.0 * s5,
-        0.5 * s3 - s4 + 0.5 * s5,
-    )
-    d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4
-    d = (
-        d0,
-        1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4,
-        s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4,
-        -d0,
-        -12.0 * s2 + 28.0 * s3 - 15.0 * s4,
-        1.5 * s2 - 4.0 * s3 + 2.5 * s4,
-    )
-    e0 = -60.0 * s + 180.0 * s2 - 120.0 * s3
-    e = (
-        e0,
-        -36.0 * s + 96.0 * s2 - 60.0 * s3,
-        1.0 - 9.0 * s + 18.0 * s2 - 10.0 * s3,
-        -e0,
-        -24.0 * s + 84.0 * s2 - 60.0 * s3,
-        3.0 * s - 12.0 * s2 + 10.0 * s3,
-    )
+    ih = 1.0 / h
+    s = (tau - t0) * ih
     hh = h * h
     oy, ov, oa = [], [], []
     for j in range(len(y0)):
-        c = (y0[j], h * v0[j], hh * a0[j], y1[j], h * v1[j], hh * a1[j])
-        oy.append(b[0] * c[0] + b[1] * c[1] + b[2] * c[2] + b[3] * c[3] + b[4] * c[4] + b[5] * c[5])
-        ov.append(
-            (d[0] * c[0] + d[1] * c[1] + d[2] * c[2] + d[3] * c[3] + d[4] * c[4] + d[5] * c[5]) / h
-        )
-        oa.append(
-            (e[0] * c[0] + e[1] * c[1] + e[2] * c[2] + e[3] * c[3] + e[4] * c[4] + e[5] * c[5]) / hh
-        )
+        B = h * v0[j]
+        C = hh * a0[j]
+        P = y1[j] - y0[j] - B - 0.5 * C
+        Q = h * v1[j] - B - C
+        R = hh * a1[j] - C
+        c3 = 10.0 * P - 4.0 * Q + 0.5 * R
+        c4 = -15.0 * P + 7.0 * Q - R
+        c5 = 6.0 * P - 3.0 * Q + 0.5 * R
+        oy.append(y0[j] + s * (B + s * (0.5 * C + s * (c3 + s * (c4 + s * c5)))))
+        ov.append((B + s * (C + s * (3.0 * c3 + s * (4.0 * c4 + s * (5.0 * c5))))) * ih)
+        oa.append((C + s * (6.0 * c3 + s * (12.0 * c4 + s * (20.0 * c5)))) * (ih * ih))
     return oy, ov, oa
 
 
