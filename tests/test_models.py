@@ -29,10 +29,12 @@ import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 from scipy.integrate import solve_ivp
 
 from teleopsim._errors import ParameterError
 from teleopsim.models import PAPER_ARM, TwoLinkPlanar
+from teleopsim.models import _kernels as mk
 from teleopsim.models._kernels import solve_spd
 
 EPS = np.finfo(float).eps
@@ -646,3 +648,40 @@ def test_valid_parameters_are_stored_as_floats():
 def test_unknown_factorisation_raises():
     with pytest.raises(ValueError, match="bogus"):
         PAPER_ARM.coriolis_matrix([0.1, 0.2], [0.3, 0.4], factorisation="bogus")
+
+
+# ------------------------------------------------------------- 7. stage trigonometry kernel
+@given(
+    st.floats(-20.0, 20.0),
+    st.floats(-20.0, 20.0),
+    st.floats(-0.06, 0.06),
+    st.floats(-0.06, 0.06),
+)
+@settings(max_examples=400, deadline=None)
+def test_trig2_near_matches_libm(q1, q2, d1, d2):
+    # a stage's sines and cosines, rotated from the node's by short series (or recomputed for
+    # increments above SMALL_ANGLE), agree with libm's to a few roundings; the reference is
+    # math.cos/sin of the stage angle itself
+    qn = (q1, q2)
+    node = mk.trig2.py_func(0, *qn)  # libm at the node
+    q = (q1 + d1, q2 + d2)
+    got = mk.trig2_near.py_func(0, q[0], q[1], qn[0], qn[1], *node)
+    want = (math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1]))
+    np.testing.assert_allclose(got, want, rtol=0, atol=4 * EPS)
+    # the compiled kernel is the same arithmetic
+    assert _trig2_near_compiled(q[0], q[1], qn[0], qn[1], *node) == got
+
+
+@njit
+def _trig2_near_compiled(q1, q2, q1n, q2n, c1n, s1n, c2n, s2n):
+    return mk.trig2_near(0, q1, q2, q1n, q2n, c1n, s1n, c2n, s2n)
+
+
+def test_small_angle_series_truncation():
+    # the series of _sincos_small against math at the largest increment it is used for:
+    # within a rounding of sin d and 1 - cos d (computed stably as 2 sin^2(d/2))
+
+    for d in np.linspace(-mk.SMALL_ANGLE, mk.SMALL_ANGLE, 2001):
+        sd, vc = mk._sincos_small.py_func(float(d))
+        assert abs(sd - math.sin(d)) <= EPS * abs(math.sin(d))
+        assert abs(vc - 2.0 * math.sin(d / 2.0) ** 2) <= 2 * EPS * abs(vc) + 1e-300

@@ -38,6 +38,59 @@ def trig2(kind: int, q1: float, q2: float) -> tuple[float, float, float, float]:
     return np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2)
 
 
+# Largest angle increment for which trig2_near uses its polynomials (rad)
+SMALL_ANGLE = 1.0 / 32.0
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _sincos_small(d: float) -> tuple[float, float]:
+    """``(sin d, 1 - cos d)`` for ``|d| <= SMALL_ANGLE`` by their Taylor series.
+
+    Through ``d^7`` and ``d^8``: the first omitted terms, ``d^9 / 9!`` and ``d^10 / 10!``, are
+    below 1e-19 and 1e-21, far under a rounding of the results.
+    """
+    d2 = d * d
+    sn = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    vc = d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))))
+    return sn, vc
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _rotate(c: float, s: float, d: float) -> tuple[float, float]:
+    """``(cos(x + d), sin(x + d))`` from ``(cos x, sin x)`` for a small increment ``d``."""
+    sd, vc = _sincos_small(d)
+    return c - (c * vc + s * sd), s + (c * sd - s * vc)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def trig2_near(
+    kind: int,
+    q1: float,
+    q2: float,
+    q1n: float,
+    q2n: float,
+    c1n: float,
+    s1n: float,
+    c2n: float,
+    s2n: float,
+) -> tuple[float, float, float, float]:
+    """:func:`trig2` at ``q``, from its values ``c1n, s1n, c2n, s2n`` at a nearby ``qn``.
+
+    A Runge-Kutta stage is a small step away from the node it starts from, so its sines and
+    cosines follow from the node's by the angle-sum identities with the sine and cosine of the
+    increment as short series (:func:`_sincos_small`): no libm call. The results are within
+    two roundings of the direct ones. An increment larger than ``SMALL_ANGLE`` (a large step or
+    a fast arm) falls back to :func:`trig2`.
+    """
+    d1 = q1 - q1n
+    d2 = q2 - q2n
+    if abs(d1) > SMALL_ANGLE or abs(d2) > SMALL_ANGLE:
+        return trig2(kind, q1, q2)
+    c1, s1 = _rotate(c1n, s1n, d1)
+    c2, s2 = _rotate(c2n, s2n, d2)
+    return c1, s1, c2, s2
+
+
 @njit(cache=True, _nrt=False, inline="always")
 def terms2(
     kind: int,

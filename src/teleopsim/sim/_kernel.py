@@ -54,7 +54,7 @@ from numba import njit
 
 from teleopsim.channels._kernels import delay_eval, delayed_reference2
 from teleopsim.controllers._kernels import NX, control_law2, project_state
-from teleopsim.models._kernels import solve2, terms2, trig2
+from teleopsim.models._kernels import solve2, terms2, trig2, trig2_near
 
 # run status codes
 OK = 0
@@ -425,7 +425,7 @@ def _loop(
     ht, hq, hdq, hddq = history
     tab, uidx, uw, uphi, ucos = table
     slot_t, slot_T, val, dval, ddval, sn, cs, stime, sslot = slots
-    Y, K, U, Sv, DXC = state
+    Y, K, U, Sv, DXC, NT = state
     n = 2
     S = rk_b.shape[0]
     NM = 2
@@ -552,8 +552,21 @@ def _loop(
                     ref = (res[1], res[2], res[3], res[4], res[5], res[6])
                     rk = k
                     r_arrived = arrived
-                # trigonometric functions, shared by the nominal model and the plant
-                c1, s1, c2, s2 = trig2(model_kind, q1, q2)
+                # trigonometric functions, shared by the nominal model and the plant: from
+                # libm at the node, from the node's values at the stages of the step after it
+                if kst == 0:
+                    c1, s1, c2, s2 = trig2(model_kind, q1, q2)
+                    NT[a, 0] = q1
+                    NT[a, 1] = q2
+                    NT[a, 2] = c1
+                    NT[a, 3] = s1
+                    NT[a, 4] = c2
+                    NT[a, 5] = s2
+                else:
+                    c1, s1, c2, s2 = trig2_near(
+                        model_kind, q1, q2, NT[a, 0], NT[a, 1], NT[a, 2], NT[a, 3], NT[a, 4],
+                        NT[a, 5],
+                    )  # fmt: skip
                 if control:
                     if continuous:
                         x0, x1, x2 = _stage_xc(kst, hs, rk_a, Ya, Ka)
@@ -752,6 +765,7 @@ def run_kernel(
         np.zeros((2, n)),  # U: its control
         np.zeros((2, n)),  # Sv: its sliding variable
         np.zeros((2, NX)),  # DXC: its controller state derivative
+        np.zeros((2, 6)),  # NT: its q and cos, sin of q at the last node
     )
     logs = (
         log_t, log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale,

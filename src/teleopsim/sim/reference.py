@@ -60,13 +60,36 @@ def _delay(d, t):
     return vs[k] + slope * (t - ts[k]), slope, 0.0
 
 
-def _terms(p, scale, payload, q, dq):
-    """(M, C dq, G) of the two-link arm (SPEC 2)."""
+SMALL_ANGLE = 1.0 / 32.0  # as models._kernels
+
+
+def _trig(q):
+    """(cos q1, sin q1, cos q2, sin q2), as ``models._kernels.trig2``."""
+    return math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1])
+
+
+def _trig_near(q, node):
+    """:func:`_trig` at a stage ``q`` from ``node = (q_node, trig_node)``, as ``trig2_near``."""
+    qn, (c1n, s1n, c2n, s2n) = node
+    d = (q[0] - qn[0], q[1] - qn[1])
+    if abs(d[0]) > SMALL_ANGLE or abs(d[1]) > SMALL_ANGLE:
+        return _trig(q)
+    out = []
+    for c, s, x in ((c1n, s1n, d[0]), (c2n, s2n, d[1])):
+        x2 = x * x
+        sd = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0))))
+        vc = x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40320.0))))
+        out += [c - (c * vc + s * sd), s + (c * sd - s * vc)]
+    return tuple(out)
+
+
+def _terms(p, scale, payload, trig, dq):
+    """(M, C dq, G) of the two-link arm (SPEC 2) at ``trig = _trig(q)``."""
     m1 = p[0] * scale[0]
     m2 = p[1] * scale[1] + payload
     l1, l2, g = p[2], p[3], p[4]
-    c1, s1, c2, s2 = math.cos(q[0]), math.sin(q[0]), math.cos(q[1]), math.sin(q[1])
-    c12 = c1 * c2 - s1 * s2  # cos(q1 + q2), as models._kernels.model_trig
+    c1, s1, c2, s2 = trig
+    c12 = c1 * c2 - s1 * s2  # cos(q1 + q2), as models._kernels.terms2
     m2l2l2 = m2 * l2 * l2
     m2l1l2 = m2 * l1 * l2
     M = [[(m1 + m2) * l1 * l1 + m2l2l2 + 2.0 * m2l1l2 * c2, m2l2l2 + m2l1l2 * c2], [0.0, m2l2l2]]
@@ -313,22 +336,22 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
     logs: dict[str, list] = {k: [[], []] for k in ("q", "dq", "qr", "dqr", "u", "s", "chat")}
     log_t: list[float] = []
 
-    def rhs(a, t, y, pay, ref):
+    def rhs(a, t, y, pay, ref, trig):
         q, dq, xc = y[:n], y[n : 2 * n], y[2 * n :]
         qr, dqr, ddqr = ref
         if cont:
-            M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, q, dq)
+            M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, trig, dq)
             e1 = [qr[j] - q[j] for j in range(n)]
             e2 = [dqr[j] - dq[j] for j in range(n)]
             U[a], Sv[a], DXC[a] = _control(ctrls[a], xc, q, dq, e1, e2, ddqr, M0, C0, G0)
         scale = [1.0 + _sin4(pert[a][k], t)[0] for k in range(nm)]
-        M, Cdq, G = _terms(mp[a], scale, pay, q, dq)
+        M, Cdq, G = _terms(mp[a], scale, pay, trig, dq)
         acc = _solve2(M, [U[a][j] + _sin4(dist[a][j], t)[0] - Cdq[j] - G[j] for j in range(n)])
         return list(dq) + acc + (list(DXC[a]) if cont else [0.0] * 3)
 
-    def sample(a, y, ref):
+    def sample(a, y, ref, trig):
         q, dq = y[:n], y[n : 2 * n]
-        M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, q, dq)
+        M0, C0, G0 = _terms(mp[a], [1.0] * nm, 0.0, trig, dq)
         e1 = [ref[0][j] - q[j] for j in range(n)]
         e2 = [ref[1][j] - dq[j] for j in range(n)]
         U[a], Sv[a], DXC[a] = _control(ctrls[a], y[2 * n :], q, dq, e1, e2, ref[2], M0, C0, G0)
@@ -351,11 +374,20 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
         ):
             logs[key][a].append(list(val))
 
+    # the sines and cosines at each arm's last node; a stage's come from them (_trig_near)
+    node = [None, None]
+
+    def node_trig(a):
+        q = Y[a][:n]
+        node[a] = (list(q), _trig(q))
+        return node[a][1]
+
     for a in range(2):
         ref = reference(a, 0.0, arrived(a, 0.0))
+        trig = node_trig(a)
         if not cont:
-            sample(a, Y[a], ref)
-        Kst[a][0] = rhs(a, 0.0, Y[a], payload(a, 0.0), ref)
+            sample(a, Y[a], ref, trig)
+        Kst[a][0] = rhs(a, 0.0, Y[a], payload(a, 0.0), ref, trig)
         log(a, Y[a], ref)
         if not cont:
             Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
@@ -387,7 +419,8 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
                             acc += hs * A[st][jj] * Kst[a][jj][d]
                         ytmp.append(acc)
                     ts = ta + Cc[st] * hs
-                    Kst[a][st] = rhs(a, ts, ytmp, pay, reference(a, ts, arr))
+                    trig = _trig_near(ytmp[:n], node[a])
+                    Kst[a][st] = rhs(a, ts, ytmp, pay, reference(a, ts, arr), trig)
                 for d in range(len(Y[a])):
                     acc = 0.0
                     for st in range(S):
@@ -401,9 +434,10 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
                 ):
                     raise NotImplementedError("the reference path does not handle divergence")
                 ref = reference(a, tb, arrived(a, tb))
+                trig = node_trig(a)
                 if at_control and not cont:
-                    sample(a, Y[a], ref)
-                Kst[a][0] = rhs(a, tb, Y[a], payload(a, tb), ref)
+                    sample(a, Y[a], ref, trig)
+                Kst[a][0] = rhs(a, tb, Y[a], payload(a, tb), ref, trig)
                 if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
                     log(a, Y[a], ref)
                 if at_control and not cont:
