@@ -352,32 +352,36 @@ def _log_row(
     log_xc: np.ndarray,
     log_scale: np.ndarray,
     log_payload: np.ndarray,
+    log_all: bool,
 ) -> None:
     """Write arm ``a``'s log row ``r`` (and, for the master, the time ``t`` and delay ``T``).
 
-    ``ref`` is ``(qr1, qr2, qr1', qr2')``.
+    ``ref`` is ``(qr1, qr2, qr1', qr2')``. Without ``log_all`` only what the compiled metrics
+    read (``t, q, qr, u, xc``) is written.
     """
     if a == 0:
         log_t[r] = t
-        log_T[r] = T
     log_q[a, r, 0] = Ya[0]
     log_q[a, r, 1] = Ya[1]
-    log_dq[a, r, 0] = Ya[2]
-    log_dq[a, r, 1] = Ya[3]
     log_qr[a, r, 0] = ref[0]
     log_qr[a, r, 1] = ref[1]
-    log_dqr[a, r, 0] = ref[2]
-    log_dqr[a, r, 1] = ref[3]
     log_u[a, r, 0] = ua[0]
     log_u[a, r, 1] = ua[1]
-    log_s[a, r, 0] = sa[0]
-    log_s[a, r, 1] = sa[1]
     log_xc[a, r, 0] = Ya[4]
     log_xc[a, r, 1] = Ya[5]
     log_xc[a, r, 2] = Ya[6]
-    log_scale[a, r, 0] = scale1
-    log_scale[a, r, 1] = scale2
-    log_payload[a, r] = pay
+    if log_all:
+        if a == 0:
+            log_T[r] = T
+        log_dq[a, r, 0] = Ya[2]
+        log_dq[a, r, 1] = Ya[3]
+        log_dqr[a, r, 0] = ref[2]
+        log_dqr[a, r, 1] = ref[3]
+        log_s[a, r, 0] = sa[0]
+        log_s[a, r, 1] = sa[1]
+        log_scale[a, r, 0] = scale1
+        log_scale[a, r, 1] = scale2
+        log_payload[a, r] = pay
 
 
 # --- the loop ----------------------------------------------------------------------------------
@@ -405,6 +409,7 @@ def _loop(
     rk_c: np.ndarray,
     splits: np.ndarray,
     log_every: int,
+    log_all: bool,
     dq_max: float,
     logs: tuple,
     history: tuple,
@@ -609,7 +614,7 @@ def _loop(
                 _log_row(
                     a, r, jrow * Tc, slot_T[kb, 0], pay, Ya, ref, ua, sa, scale1, scale2, log_t,
                     log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale,
-                    log_payload,
+                    log_payload, log_all,
                 )  # fmt: skip
                 if a == 1:
                     n_logged = r + 1
@@ -667,6 +672,7 @@ def run_kernel(
     rk_c: np.ndarray,
     splits: np.ndarray,
     log_every: int,
+    log_all: bool,
     dq_max: float,
     log_t: np.ndarray,
     log_T: np.ndarray,
@@ -722,6 +728,9 @@ def run_kernel(
         Sorted times inside ``(0, t_end)`` at which a step is split (kinks).
     log_every : int
         Log one control sample in ``log_every``.
+    log_all : bool
+        Log every signal; if false only ``log_t, log_q, log_qr, log_u, log_xc`` are written
+        (what :func:`teleopsim.sim._metrics.run_metrics` reads).
     dq_max : float
         Divergence bound on any joint speed (rad/s).
     log_* : ndarray
@@ -774,5 +783,5 @@ def run_kernel(
     return _loop(
         model_kind, model_p, payload_ev, ctrl_kind, ctrl_p, ctrl_x0, delay_kind, delay_p,
         ref_source, q0, dq0, h, n_sub, n_ctrl, continuous, rk_a, rk_b, rk_c, splits, log_every,
-        dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi, ucos), slots, state,
+        log_all, dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi, ucos), slots, state,
     )  # fmt: skip

@@ -57,25 +57,58 @@ def metric_names() -> list[str]:
 
 
 @njit(cache=True)
-def _norm_row(e: np.ndarray, k: int) -> float:
-    acc = 0.0
-    for j in range(e.shape[1]):
-        acc += e[k, j] * e[k, j]
-    return np.sqrt(acc)
-
-
-@njit(cache=True)
 def _error_block(
-    t: np.ndarray, e: np.ndarray, n: int, band: float, k_late: int, out: np.ndarray, o: int
+    t: np.ndarray,
+    X: np.ndarray,
+    Y: np.ndarray,
+    n: int,
+    band: float,
+    k_late: int,
+    out: np.ndarray,
+    o: int,
 ) -> None:
-    """Fill ``out[o:o + ERROR_BLOCK]`` for the first ``n`` rows of ``e``."""
-    # settling time: first time after which every joint stays inside the band
-    last_out = -1
+    """Fill ``out[o:o + ERROR_BLOCK]`` for the error ``e = X - Y`` over the first ``n`` rows.
+
+    One pass over the rows: each row's norm is computed once and feeds the settling time and
+    the whole-run and late-window accumulators, each summed in row order.
+    """
+    nj = X.shape[1]
+    last_out = -1  # settling: the last row with a joint outside the band
+    prev = 0.0
+    mx = iae = itae = sq = 0.0  # whole run
+    mx_l = iae_l = itae_l = sq_l = 0.0  # late window
+    norm_late = 0.0
     for k in range(n):
-        for j in range(e.shape[1]):
-            if abs(e[k, j]) > band:
-                last_out = k
-                break
+        acc = 0.0
+        outside = False
+        for j in range(nj):
+            ej = X[k, j] - Y[k, j]
+            if abs(ej) > band:
+                outside = True
+            acc += ej * ej
+        cur = np.sqrt(acc)
+        if outside:
+            last_out = k
+        if k == 0:
+            mx = cur
+        else:
+            dt = t[k] - t[k - 1]
+            iae += 0.5 * (cur + prev) * dt
+            itae += 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
+            sq += 0.5 * (cur * cur + prev * prev) * dt
+            if cur > mx:
+                mx = cur
+        if k == k_late:
+            mx_l = cur
+            norm_late = cur
+        elif k > k_late:
+            dt = t[k] - t[k - 1]
+            iae_l += 0.5 * (cur + prev) * dt
+            itae_l += 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
+            sq_l += 0.5 * (cur * cur + prev * prev) * dt
+            if cur > mx_l:
+                mx_l = cur
+        prev = cur
     if n == 0 or last_out == n - 1:
         out[o] = np.nan
     elif last_out < 0:
@@ -89,37 +122,28 @@ def _error_block(
             for m in range(4):
                 out[base + m] = np.nan
             continue
-        mx = 0.0
-        iae = 0.0
-        itae = 0.0
-        sq = 0.0
-        prev = _norm_row(e, k0)
-        mx = prev
-        for k in range(k0 + 1, n):
-            cur = _norm_row(e, k)
-            dt = t[k] - t[k - 1]
-            iae += 0.5 * (cur + prev) * dt
-            itae += 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
-            sq += 0.5 * (cur * cur + prev * prev) * dt
-            if cur > mx:
-                mx = cur
-            prev = cur
         dur = t[n - 1] - t[k0]
-        out[base] = np.sqrt(sq / dur) if dur > 0 else _norm_row(e, k0)
-        out[base + 1] = mx
-        out[base + 2] = iae
-        out[base + 3] = itae
+        if w == 0:
+            first = np.sqrt(sum_sq_row(X, Y, 0))
+            out[base] = np.sqrt(sq / dur) if dur > 0 else first
+            out[base + 1] = mx
+            out[base + 2] = iae
+            out[base + 3] = itae
+        else:
+            out[base] = np.sqrt(sq_l / dur) if dur > 0 else norm_late
+            out[base + 1] = mx_l
+            out[base + 2] = iae_l
+            out[base + 3] = itae_l
 
 
 @njit(cache=True)
-def _tv_rate(t: np.ndarray, u: np.ndarray, k0: int, n: int) -> float:
-    if n - k0 < 2:
-        return 0.0
+def sum_sq_row(X: np.ndarray, Y: np.ndarray, k: int) -> float:
+    """``sum_j (X[k, j] - Y[k, j])^2``, summed in joint order."""
     acc = 0.0
-    for k in range(k0 + 1, n):
-        for j in range(u.shape[1]):
-            acc += abs(u[k, j] - u[k - 1, j])
-    return acc / (t[n - 1] - t[k0])
+    for j in range(X.shape[1]):
+        ej = X[k, j] - Y[k, j]
+        acc += ej * ej
+    return acc
 
 
 @njit(cache=True)
@@ -137,6 +161,7 @@ def run_metrics(
     """Metric vector of one run from its logs (first ``n`` rows); see the module docstring.
 
     ``q, qr, u`` have shape (2, N, n_joints), ``xc`` (2, N, NX); ``out`` has ``N_METRICS``.
+    Each accumulator is summed in row order, as :mod:`teleopsim.metrics` does.
     """
     nj = q.shape[2]
     k_late = n
@@ -144,44 +169,56 @@ def run_metrics(
         if t[k] >= late_start - 1e-12:
             k_late = k
             break
-    e = np.empty((n, nj))
+    m = n - k_late
     for a in range(2):
         o = a * ARM_BLOCK
-        for k in range(n):
-            for j in range(nj):
-                e[k, j] = qr[a, k, j] - q[a, k, j]
-        _error_block(t, e, n, band, k_late, out, o)
+        _error_block(t, qr[a], q[a], n, band, k_late, out, o)
+        # effort, and the total variation of u over the run and over the late window
+        ua = u[a]
         eff = 0.0
+        tv = 0.0
+        tv_l = 0.0
+        s0 = 0.0
+        for j in range(nj):
+            s0 += ua[0, j] * ua[0, j]
         for k in range(1, n):
             s1 = 0.0
-            s0 = 0.0
             for j in range(nj):
-                s1 += u[a, k, j] * u[a, k, j]
-                s0 += u[a, k - 1, j] * u[a, k - 1, j]
+                s1 += ua[k, j] * ua[k, j]
             eff += 0.5 * (s1 + s0) * (t[k] - t[k - 1])
+            s0 = s1
+            for j in range(nj):
+                d = abs(ua[k, j] - ua[k - 1, j])
+                tv += d
+                if k > k_late:
+                    tv_l += d
         out[o + ERROR_BLOCK] = eff
-        out[o + ERROR_BLOCK + 1] = _tv_rate(t, u[a], 0, n)
-        out[o + ERROR_BLOCK + 2] = _tv_rate(t, u[a], k_late, n)
-        for c in range(3):
-            out[o + ERROR_BLOCK + 3 + c] = xc[a, n - 1, c] if n > 0 else np.nan
-            m = n - k_late
-            if m < 2:
-                out[o + ERROR_BLOCK + 6 + c] = 0.0
-                continue
-            tm = 0.0
-            xm = 0.0
-            for k in range(k_late, n):
-                tm += t[k]
-                xm += xc[a, k, c]
+        out[o + ERROR_BLOCK + 1] = tv / (t[n - 1] - t[0]) if n >= 2 else 0.0
+        out[o + ERROR_BLOCK + 2] = tv_l / (t[n - 1] - t[k_late]) if m >= 2 else 0.0
+        # the controller state: final values and least-squares drift over the late window
+        xa = xc[a]
+        tm = 0.0
+        xm0 = xm1 = xm2 = 0.0
+        for k in range(k_late, n):
+            tm += t[k]
+            xm0 += xa[k, 0]
+            xm1 += xa[k, 1]
+            xm2 += xa[k, 2]
+        num0 = num1 = num2 = den = 0.0
+        if m >= 2:
             tm /= m
-            xm /= m
-            num = 0.0
-            den = 0.0
+            xm0 /= m
+            xm1 /= m
+            xm2 /= m
             for k in range(k_late, n):
-                num += (t[k] - tm) * (xc[a, k, c] - xm)
-                den += (t[k] - tm) * (t[k] - tm)
-            out[o + ERROR_BLOCK + 6 + c] = num / den
-    for k in range(n):
-        for j in range(nj):
-            e[k, j] = q[0, k, j] - q[1, k, j]
-    _error_block(t, e, n, band, k_late, out, 2 * ARM_BLOCK)
+                dtk = t[k] - tm
+                num0 += dtk * (xa[k, 0] - xm0)
+                num1 += dtk * (xa[k, 1] - xm1)
+                num2 += dtk * (xa[k, 2] - xm2)
+                den += dtk * dtk
+        for c in range(3):
+            out[o + ERROR_BLOCK + 3 + c] = xa[n - 1, c] if n > 0 else np.nan
+        out[o + ERROR_BLOCK + 6] = num0 / den if m >= 2 else 0.0
+        out[o + ERROR_BLOCK + 7] = num1 / den if m >= 2 else 0.0
+        out[o + ERROR_BLOCK + 8] = num2 / den if m >= 2 else 0.0
+    _error_block(t, q[0], q[1], n, band, k_late, out, 2 * ARM_BLOCK)

@@ -124,6 +124,7 @@ def _run_batch(
             rk_c,
             splits[i, : n_splits[i]],
             log_every,
+            keep,
             dq_max[i],
             w_t[w],
             w_T[w],

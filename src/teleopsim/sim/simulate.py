@@ -76,6 +76,7 @@ def pack(scenario: Scenario) -> dict[str, Any]:
         "rk_c": table.c,
         "splits": kink_times(scenario),
         "log_every": int(sim.log_every),
+        "log_all": True,
         "dq_max": float(sim.max_joint_speed),
     }
 
