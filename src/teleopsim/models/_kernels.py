@@ -50,8 +50,10 @@ def _sincos_small(d: float) -> tuple[float, float]:
     below 1e-19 and 1e-21, far under a rounding of the results.
     """
     d2 = d * d
-    sn = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
-    vc = d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))))
+    d4 = d2 * d2
+    # Estrin's scheme: two independent halves, a shorter dependency chain than Horner's rule
+    sn = d * ((1.0 - d2 * (1.0 / 6.0)) + d4 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)))
+    vc = d2 * ((0.5 - d2 * (1.0 / 24.0)) + d4 * (1.0 / 720.0 - d2 * (1.0 / 40320.0)))
     return sn, vc
 
 
