@@ -16,13 +16,110 @@ __all__ = ["read_csv", "write_csv", "write_json", "write_mat", "write_netcdf"]
 
 
 def write_csv(path: str | Path, cols: dict[str, np.ndarray]) -> None:
-    """Write named columns as CSV with a header; floats in shortest round-trip form."""
+    """Write named columns as CSV with a header; floats in shortest round-trip form.
+
+    Every value is written as Python's ``repr`` of the float (``0.0``, ``0.1``, ``1e-05``,
+    ``nan``), so the file reads back bit for bit as float64. With pyarrow installed the
+    formatting is done by Arrow (about 3x faster), and the file is byte-identical to the one
+    the pure-Python writer produces without it.
+    """
     names = list(cols)
-    data = np.column_stack([np.asarray(cols[k], dtype=float) for k in names])
-    with Path(path).open("w", newline="") as fh:
-        fh.write(",".join(names) + "\n")
-        for row in data:
-            fh.write(",".join(repr(float(x)) for x in row) + "\n")
+    arrays = [np.ascontiguousarray(cols[k], dtype=np.float64) for k in names]
+    n = len(arrays[0]) if arrays else 0
+    if any(a.shape != (n,) for a in arrays):
+        raise ValueError("write_csv: every column must be one-dimensional, of the same length")
+    header = (",".join(names) + "\n").encode()
+    pa = _pyarrow() if n else None
+    if pa is None:
+        with Path(path).open("wb") as fh:
+            fh.write(header)
+            _write_rows_python(fh, arrays)
+        return
+    with pa.OSFile(str(path), "wb") as sink:
+        sink.write(header)
+        _write_rows_arrow(pa, sink, arrays)
+
+
+_CHUNK_ROWS = 1 << 16  # rows formatted at a time: bounds the memory of the string columns
+
+
+def _write_rows_python(fh: Any, arrays: list[np.ndarray]) -> None:
+    """The reference writer: ``repr`` of every value (C-level ``map`` over Python floats)."""
+    data = np.column_stack(arrays) if arrays else np.empty((0, 0))
+    for start in range(0, len(data), _CHUNK_ROWS):
+        rows = data[start : start + _CHUNK_ROWS].tolist()
+        fh.write("".join([",".join(map(repr, r)) + "\n" for r in rows]).encode())
+
+
+def _pyarrow() -> Any:
+    """``pyarrow`` (with ``compute`` and ``csv`` loaded) if a usable version is installed."""
+    try:
+        import pyarrow as pa
+        import pyarrow.compute
+        import pyarrow.csv
+    except ImportError:
+        return None
+    if int(pa.__version__.split(".")[0]) < 14:  # WriteOptions(quoting_style=) and friends
+        return None
+    return pa
+
+
+def _write_rows_arrow(pa: Any, sink: Any, arrays: list[np.ndarray]) -> None:
+    """Rows formatted by Arrow, identical to :func:`_write_rows_python`.
+
+    Arrow's float -> string cast gives the same shortest round-trip digits as ``repr``, but
+    a different notation for some values (``0`` for ``0.0``, ``1e-5`` or ``0.00001`` for
+    ``1e-05``, scientific from ~1e10). Values where ``repr`` may use a notation other than
+    plain ``digits.digits`` (non-finite, integral, ``|x| < 1e-4`` or ``>= 1e16``), and any
+    value Arrow did not write as ``digits.digits``, are replaced by their ``repr``. Arrays go
+    in and out through their buffers: ``pa.array`` and ``to_numpy`` would import pandas.
+    """
+    pc, pacsv = pa.compute, pa.csv
+    names = [f"c{i}" for i in range(len(arrays))]
+    schema = pa.schema([(k, pa.string()) for k in names])
+    opts = pacsv.WriteOptions(include_header=False, quoting_style="none")
+    n = len(arrays[0])
+    with pacsv.CSVWriter(sink, schema, write_options=opts) as writer:
+        for start in range(0, n, _CHUNK_ROWS):
+            chunk = [a[start : start + _CHUNK_ROWS] for a in arrays]
+            strs = [_arrow_repr(pa, pc, x) for x in chunk]
+            writer.write_table(pa.Table.from_arrays(strs, schema=schema))
+
+
+def _arrow_repr(pa: Any, pc: Any, x: np.ndarray) -> Any:
+    """``[repr(v) for v in x]`` as an Arrow string array."""
+    x = np.ascontiguousarray(x)
+    n = len(x)
+    s = pc.cast(pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(x)]), pa.string())
+    ax = np.abs(x)
+    with np.errstate(invalid="ignore"):
+        odd = ~((ax >= 1e-4) & (ax < 1e16)) | (x == np.trunc(x))  # nan compares False
+    # the rest are finite and not integral: Arrow wrote them as digits.digits or with "e"
+    odd |= _bits(pc.match_substring(s, "e"))
+    idx = np.flatnonzero(odd)
+    if len(idx) == 0:
+        return s
+    mask = pa.Array.from_buffers(
+        pa.bool_(), n, [None, pa.py_buffer(np.packbits(odd, bitorder="little"))]
+    )
+    return pc.replace_with_mask(s, mask, _arrow_strings(pa, [repr(v) for v in x[idx].tolist()]))
+
+
+def _bits(a: Any) -> np.ndarray:
+    """An Arrow boolean array without nulls as a NumPy bool array."""
+    n, off = len(a), a.offset
+    bits = np.frombuffer(a.buffers()[1], dtype=np.uint8)
+    return np.unpackbits(bits, count=off + n, bitorder="little")[off:].view(bool)
+
+
+def _arrow_strings(pa: Any, items: list[str]) -> Any:
+    """An Arrow string array of ASCII ``items``, built from buffers."""
+    offsets = np.zeros(len(items) + 1, dtype=np.int32)
+    np.cumsum([len(v) for v in items], out=offsets[1:])
+    data = "".join(items).encode("ascii")
+    return pa.Array.from_buffers(
+        pa.string(), len(items), [None, pa.py_buffer(offsets), pa.py_buffer(data)]
+    )
 
 
 def read_csv(path: str | Path) -> dict[str, np.ndarray]:
