@@ -468,3 +468,56 @@ def test_python_m_diverging_run(tmp_path):
     assert p.returncode == EXIT_DIVERGED
     assert DIVERGE_RE.fullmatch(one_error_line(p.stderr))
     assert read_metrics(out / "metrics.json")["status"] == "diverged"
+
+
+# ----------------------------------------------------------------------------- lazy imports
+HEAVY = ("matplotlib", "scipy", "pandas", "xarray", "dask", "distributed", "pinocchio", "h5py")
+
+
+def _loaded_after(code: str, *roots: str) -> set[str]:
+    """The modules under ``roots`` that a fresh interpreter has loaded after running ``code``."""
+    listing = f"sorted(m for m in sys.modules if m.split('.')[0] in {roots!r})"
+    probe = f"{code}\nimport sys\nprint({listing})"
+    p = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return set(eval(p.stdout.strip().splitlines()[-1]))
+
+
+def test_cli_import_and_parser_load_no_heavy_module():
+    # Numba itself imports the bare scipy package (a version check): that much is allowed
+    numba_own = _loaded_after("import numba", *HEAVY)
+    loaded = _loaded_after("import teleopsim.cli as c; c.build_parser()", *HEAVY)
+    assert loaded <= numba_own, sorted(loaded - numba_own)
+    # the parser of the sweep subcommands does not load the sweep machinery
+    sweeps = _loaded_after("import teleopsim.cli as c; c.build_parser()", "teleopsim")
+    assert {m for m in sweeps if m.startswith("teleopsim.sweeps")} == {
+        "teleopsim.sweeps",
+        "teleopsim.sweeps.cli",
+    }
+
+
+def test_run_without_plots_loads_no_plotting_or_table_library(tmp_path):
+    code = (
+        "from teleopsim.cli import main\n"
+        f"assert main(['run', {NF!r}, '--out', {str(tmp_path)!r}, '--set', "
+        f"'simulation.t_end={T_END}', '--no-plots', '--quiet']) == 0"
+    )
+    # scipy.linalg is loaded by Numba (its BLAS check when it first loads a compiled function)
+    loaded = _loaded_after(code, *(m for m in HEAVY if m != "scipy"))
+    assert loaded == set()
+    assert (tmp_path / "timeseries.csv").is_file()
+
+
+def test_console_main_freezes_the_collector_only_on_the_way_out():
+    import gc
+
+    assert main(["scenarios"]) == EXIT_OK
+    assert gc.get_freeze_count() == 0  # main() in-process leaves the collector alone
+    code = (
+        "import gc, sys\nfrom teleopsim.cli import console_main\n"
+        "sys.argv = ['teleopsim', 'scenarios']\nrc = console_main()\n"
+        "assert rc == 0 and gc.get_freeze_count() > 0"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert all(sid in p.stdout for sid in IDS)

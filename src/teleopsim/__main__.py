@@ -1,5 +1,5 @@
 """``python -m teleopsim`` runs the command-line interface."""
 
-from teleopsim.cli import main
+from teleopsim.cli import console_main
 
-raise SystemExit(main())
+raise SystemExit(console_main())

@@ -14,6 +14,7 @@ value), 3 a run that diverged (its partial results are still written), 1 anythin
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import time
 from collections.abc import Sequence
@@ -72,6 +73,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     res = simulate(sc)
+    if getattr(args, "console", False):
+        # this process ends after the command: the ~10^5 objects Numba has built so far are
+        # left out of the collector's full passes while the figures are drawn (~0.1 s less)
+        gc.freeze()
     (out / "scenario.toml").write_text(sc.to_toml())
     if args.format == "csv":
         res.to_csv(out / "timeseries.csv")
@@ -190,10 +195,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``teleopsim`` command; returns the exit code."""
+def main(argv: Sequence[str] | None = None, *, console: bool = False) -> int:
+    """Entry point of the ``teleopsim`` command; returns the exit code.
+
+    ``console=True`` (:func:`console_main`) says that the process ends with the command, which
+    lets ``run`` take the objects built so far out of the garbage collector's reach.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.console = console
     try:
         return int(args.func(args))
     except ParameterError as err:
@@ -219,5 +229,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_ERROR
 
 
+def console_main() -> int:
+    """The ``teleopsim`` console script and ``python -m teleopsim``: :func:`main`, then exit.
+
+    Before the interpreter shuts down, every live object is moved out of the garbage
+    collector's reach (:func:`gc.freeze`): the shutdown's final collections would otherwise
+    traverse the ~10^5 objects of Numba's compiler and matplotlib, ~0.12 s of a 0.8 s command.
+    Everything the command writes is closed and flushed by then; atexit handlers and the
+    objects' own finalisers still run. :func:`main` called in-process (tests, notebooks) leaves
+    the collector alone.
+    """
+    rc = main(console=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    gc.freeze()
+    return rc
+
+
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    raise SystemExit(console_main())
