@@ -6,6 +6,7 @@ with the results.
 
     python benchmarks/run.py            # full: 1000-run batch, 30 s solve_ivp budget
     python benchmarks/run.py --quick    # smaller batch and budgets (about a minute)
+    python benchmarks/run.py --only cli # just the `teleopsim run` commands, merged into the file
 """
 
 from __future__ import annotations
@@ -161,10 +162,20 @@ def bench_compile() -> dict[str, float]:
     }
 
 
-def bench_cli(repeats: int) -> dict[str, float]:
+def bench_cli(repeats: int) -> dict[str, Any]:
+    """Whole ``teleopsim run paper-anftsmc-v1`` commands, each in a new process.
+
+    One warm-up run per command first (it fills the Numba cache if needed), then ``repeats``
+    timed ones; the minimum is the headline figure, the median is recorded next to it.
+    """
+    from teleopsim import io
+
     exe = Path(sys.executable).with_name("teleopsim")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "teleopsim"]
-    out = {}
+    out: dict[str, Any] = {
+        "repeats": repeats,
+        "csv_writer": "pyarrow" if io._pyarrow() is not None else "python",
+    }
     with tempfile.TemporaryDirectory() as d:
         for label, extra in (("run_no_plots_s", ["--no-plots"]), ("run_with_plots_s", [])):
 
@@ -176,7 +187,9 @@ def bench_cli(repeats: int) -> dict[str, float]:
                 return time.perf_counter() - t0
 
             once()  # cache warm
-            out[label] = _min_time(once, repeats)
+            times = [once() for _ in range(repeats)]
+            out[label] = min(times)
+            out[label.replace("_s", "_median_s")] = float(np.median(times))
     return out
 
 
@@ -184,17 +197,31 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="smaller batch and budgets")
     ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument(
+        "--only",
+        choices=("cli",),
+        help="run only this part and replace its entry in --out, keeping the others",
+    )
     args = ap.parse_args()
     import alternatives as alt
 
     quick = args.quick
+    if args.only == "cli":
+        path = Path(args.out)
+        kept = json.loads(path.read_text()) if path.exists() else {"machine": machine()}
+        kept["cli"] = {**bench_cli(repeats=3 if quick else 7), "date": time.strftime("%Y-%m-%d")}
+        path.write_text(json.dumps(kept, indent=2) + "\n")
+        print("\n| benchmark | value |\n| --- | --- |")
+        print_cli_rows(kept["cli"])
+        print(f"\nupdated: {args.out} (cli)")
+        return 0
     res: dict[str, Any] = {"machine": machine(), "quick": quick}
     print("machine:", res["machine"]["cpu"], f"({res['machine']['cores']} cores)", flush=True)
     res["compile"] = bench_compile()
     print("compile:", res["compile"], flush=True)
     res["single"] = bench_single(repeats=3 if quick else 5)
     res["batch"] = bench_batch(100 if quick else 1000, repeats=1 if quick else 3)
-    res["cli"] = bench_cli(repeats=2 if quick else 3)
+    res["cli"] = bench_cli(repeats=3 if quick else 7)
     res["solve_ivp"] = alt.bench_solve_ivp(control_period=1e-3, budget_s=10.0 if quick else 30.0)
     res["numpy_loop"] = alt.bench_numpy_loop(control_period=1e-3, t_end=2.0)
     res["toolbox"] = alt.bench_toolbox()
@@ -252,11 +279,7 @@ def print_table(res: dict[str, Any]) -> None:
         f"| cache load: single / batch (import {c['import_s']:.2f} s) | "
         f"{c['single_cache_load_s']:.2f} s / {c['batch_cache_load_s']:.2f} s |"
     )
-    cl = res["cli"]
-    print(
-        f"| `teleopsim run paper-anftsmc-v1 --no-plots` / with figures | "
-        f"{cl['run_no_plots_s']:.2f} s / {cl['run_with_plots_s']:.2f} s |"
-    )
+    print_cli_rows(res["cli"])
     s = res["solve_ivp"]
     rt = res["ratios"]
     print(
@@ -274,6 +297,19 @@ def print_table(res: dict[str, Any]) -> None:
             f"| python-control input_output_response (discrete, 1 arm) | "
             f"{tb['discrete_ns_per_step'] / 1e3:.0f} us/step: {rt['toolbox_slower_by']:.0f} x |"
         )
+
+
+def print_cli_rows(cl: dict[str, Any]) -> None:
+    med = (
+        f" (median {cl['run_no_plots_median_s']:.2f} s / {cl['run_with_plots_median_s']:.2f} s)"
+        if "run_no_plots_median_s" in cl
+        else ""
+    )
+    writer = f", CSV by {cl['csv_writer']}" if "csv_writer" in cl else ""
+    print(
+        f"| `teleopsim run paper-anftsmc-v1 --no-plots` / with figures, new process{writer} | "
+        f"{cl['run_no_plots_s']:.2f} s / {cl['run_with_plots_s']:.2f} s{med} |"
+    )
 
 
 if __name__ == "__main__":
