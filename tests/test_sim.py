@@ -155,3 +155,52 @@ def test_nominal_plant_without_disturbance_pd_holds_equilibrium():
     }
     res = simulate(load_scenario("paper-anftsmc-v1", ov))
     np.testing.assert_allclose(res.q, 0.3, atol=1e-12)
+
+
+@pytest.mark.parametrize("delay_kind", ["exponential", "sinusoid", "piecewise_linear"])
+def test_rotated_time_slots_match_direct_evaluation(delay_kind):
+    # inside a whole step the kernel rotates the inputs at a stage time from those at the step
+    # start (no libm); they must agree with evaluating at the stage time directly, to rounding
+    from teleopsim.sim import _kernel as k
+    from teleopsim.sim.integrators import get_integrator
+    from teleopsim.sim.simulate import pack
+
+    ov = {"channel.delay.kind": delay_kind}
+    if delay_kind == "piecewise_linear":
+        ov = {"channel.delay": {"kind": "piecewise_linear", "times": [0, 5], "values": [0.2, 1]}}
+    args = pack(load_scenario("paper-anftsmc-v1", ov))
+    tab, uidx, uw, uphi = k._sine_table(args["traj"], args["mass_pert"], args["dist"])
+    rk = get_integrator("rk4")
+    h = 1e-3
+    NU, R, S = len(uw), tab.shape[0], len(rk.b)
+    rot = np.array([[[np.cos(w * c * h), np.sin(w * c * h)] for w in uw] for c in rk.c])
+    p = args["delay_p"]
+    drot = np.zeros((S, 2))
+    for st, c in enumerate(rk.c):
+        drot[st] = (
+            (np.exp(-p[2] * c * h), 0.0)
+            if delay_kind == "exponential"
+            else (
+                np.cos(p[2] * c * h),
+                np.sin(p[2] * c * h),
+            )
+        )
+
+    def slots():
+        return (
+            np.zeros(3), np.zeros((3, 3)), np.zeros((3, R)), np.zeros((3, 2)), np.zeros((3, 2)),
+            np.zeros((3, NU)), np.zeros((3, NU)), np.zeros((3, 2)),
+        )  # fmt: skip
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        ta = float(rng.uniform(0, 20))
+        st = int(rng.integers(1, S))
+        ts = ta + rk.c[st] * h
+        rotd, direct = slots(), slots()
+        kd = args["delay_kind"]
+        k._fill_slot.py_func(0, ta, kd, p, tab, uidx, uw, uphi, *rotd)
+        k._fill_slot_rotated.py_func(1, st, ts, kd, p, tab, uidx, rot, drot, *rotd)
+        k._fill_slot.py_func(1, ts, kd, p, tab, uidx, uw, uphi, *direct)
+        for got, want in zip(rotd[1:], direct[1:], strict=True):
+            np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-14)

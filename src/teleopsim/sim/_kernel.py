@@ -52,7 +52,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from teleopsim.channels._kernels import delay_eval, delayed_reference2
+from teleopsim.channels._kernels import EXPONENTIAL, SINUSOID, delay_eval, delayed_reference2
 from teleopsim.controllers._kernels import NX, control_law2, project_state
 from teleopsim.models._kernels import solve2, terms2, trig2, trig2_near
 
@@ -98,15 +98,14 @@ def _same(x: float, y: float) -> bool:
 @njit(cache=True)
 def _sine_table(
     traj: np.ndarray, mass_pert: np.ndarray, dist: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """All sine-form inputs ``c0 + c1 sin(c2 t + c3)`` as one table, and their distinct phases.
 
-    Returns ``tab, uidx, uw, uphi, ucos``. The rows of ``tab`` (R, 4) are the master's desired
+    Returns ``tab, uidx, uw, uphi``. The rows of ``tab`` (R, 4) are the master's desired
     trajectory (rows ``j < n``), then the mass perturbations (row ``n + a n_masses + k`` for
     arm ``a``, mass ``k``), then the disturbances (row ``n + 2 n_masses + a n + j``). Row ``r``
     has the phase ``uw[u] t + uphi[u]`` with ``u = uidx[r]``; rows with the same ``(c2, c3)``
-    share it, and so one sine. ``ucos[u]`` says whether some row needs its cosine too (only
-    the trajectory, whose derivatives are used).
+    share it, and so one sincos call.
     """
     n = traj.shape[0]
     nm = mass_pert.shape[1]
@@ -123,7 +122,6 @@ def _sine_table(
     uidx = np.empty(R, dtype=np.int64)
     uw = np.empty(R)
     uphi = np.empty(R)
-    ucos = np.zeros(R, dtype=np.bool_)
     nu = 0
     for r in range(R):
         u = 0
@@ -134,9 +132,40 @@ def _sine_table(
             uphi[u] = tab[r, 3]
             nu += 1
         uidx[r] = u
-        if r < n:
-            ucos[u] = True
-    return tab, uidx, uw[:nu].copy(), uphi[:nu].copy(), ucos[:nu].copy()
+    return tab, uidx, uw[:nu].copy(), uphi[:nu].copy()
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _slot_values(
+    k: int,
+    tab: np.ndarray,
+    uidx: np.ndarray,
+    psn: np.ndarray,
+    pcs: np.ndarray,
+    val: np.ndarray,
+    dval: np.ndarray,
+    ddval: np.ndarray,
+) -> None:
+    """Slot ``k``'s sine-table values from its phases' sines and cosines ``psn[k], pcs[k]``.
+
+    ``val[k, r]`` is row ``r``'s value and ``dval[k, j], ddval[k, j]`` the first two
+    derivatives of the trajectory rows ``j < n``, with the arithmetic of :func:`_sin4`.
+    """
+    for r in range(tab.shape[0]):
+        val[k, r] = tab[r, 0] + tab[r, 1] * psn[k, uidx[r]]
+    for j in range(dval.shape[1]):
+        u = uidx[j]
+        dval[k, j] = tab[j, 1] * tab[j, 2] * pcs[k, u]
+        ddval[k, j] = -tab[j, 1] * tab[j, 2] * tab[j, 2] * psn[k, u]
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _delay_slot(kind: int, p: np.ndarray, e: float, sn: float, cs: float) -> tuple:
+    """``(T, T', T'')`` of an exponential delay from ``e = exp(-p2 t)``, or of a sinusoidal
+    one from ``sn, cs`` of its phase, with the arithmetic of ``delay_eval``."""
+    if kind == EXPONENTIAL:
+        return p[0] - p[1] * e, p[1] * p[2] * e, -p[1] * p[2] * p[2] * e
+    return p[0] + p[1] * sn, p[1] * p[2] * cs, -p[1] * p[2] * p[2] * sn
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -149,42 +178,101 @@ def _fill_slot(
     uidx: np.ndarray,
     uw: np.ndarray,
     uphi: np.ndarray,
-    ucos: np.ndarray,
-    sn: np.ndarray,
-    cs: np.ndarray,
     slot_t: np.ndarray,
     slot_T: np.ndarray,
     val: np.ndarray,
     dval: np.ndarray,
     ddval: np.ndarray,
+    psn: np.ndarray,
+    pcs: np.ndarray,
+    dly: np.ndarray,
 ) -> None:
-    """Evaluate every time-dependent input at ``t`` into time slot ``k``.
+    """Evaluate every time-dependent input at ``t`` into time slot ``k`` (libm).
 
-    ``slot_T[k] = (T, T', T'')``, ``val[k, r]`` is the value of row ``r`` of the sine table
-    (:func:`_sine_table`) and ``dval[k, j], ddval[k, j]`` are the first two derivatives of the
-    trajectory rows ``j < n``, with the arithmetic of :func:`_sin4`. ``sn, cs`` are workspaces
-    for one sine (and cosine where needed) per distinct phase.
+    ``slot_T[k] = (T, T', T'')``; ``psn[k, u], pcs[k, u]`` are the sine and cosine of
+    distinct phase ``u`` (one sincos call each) and ``dly[k]`` the delay's ``exp(-p2 t)`` or
+    the sine and cosine of its phase, kept so that :func:`_fill_slot_rotated` can start from
+    them; the values follow (:func:`_slot_values`).
     """
     slot_t[k] = t
-    T, dT, ddT = delay_eval(delay_kind, delay_p, t)
+    if delay_kind == EXPONENTIAL:
+        e = np.exp(-delay_p[2] * t)
+        dly[k, 0] = e
+        T, dT, ddT = _delay_slot(delay_kind, delay_p, e, 0.0, 0.0)
+    elif delay_kind == SINUSOID:
+        ph = delay_p[2] * t + delay_p[3]
+        dsn = np.sin(ph)
+        dcs = np.cos(ph)
+        dly[k, 0] = dsn
+        dly[k, 1] = dcs
+        T, dT, ddT = _delay_slot(delay_kind, delay_p, 0.0, dsn, dcs)
+    else:
+        T, dT, ddT = delay_eval(delay_kind, delay_p, t)
     slot_T[k, 0] = T
     slot_T[k, 1] = dT
     slot_T[k, 2] = ddT
     for u in range(uw.shape[0]):
         ph = uw[u] * t + uphi[u]
-        if ucos[u]:  # sin and cos of the same phase: one sincos call
-            sph = np.sin(ph)
-            cph = np.cos(ph)
-            sn[u] = sph
-            cs[u] = cph
-        else:
-            sn[u] = np.sin(ph)
-    for r in range(tab.shape[0]):
-        val[k, r] = tab[r, 0] + tab[r, 1] * sn[uidx[r]]
-    for j in range(dval.shape[1]):
-        u = uidx[j]
-        dval[k, j] = tab[j, 1] * tab[j, 2] * cs[u]
-        ddval[k, j] = -tab[j, 1] * tab[j, 2] * tab[j, 2] * sn[u]
+        sph = np.sin(ph)  # sin and cos of the same phase: one sincos call
+        cph = np.cos(ph)
+        psn[k, u] = sph
+        pcs[k, u] = cph
+    _slot_values(k, tab, uidx, psn, pcs, val, dval, ddval)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _fill_slot_rotated(
+    k: int,
+    st: int,
+    t: float,
+    delay_kind: int,
+    delay_p: np.ndarray,
+    tab: np.ndarray,
+    uidx: np.ndarray,
+    rot: np.ndarray,
+    drot: np.ndarray,
+    slot_t: np.ndarray,
+    slot_T: np.ndarray,
+    val: np.ndarray,
+    dval: np.ndarray,
+    ddval: np.ndarray,
+    psn: np.ndarray,
+    pcs: np.ndarray,
+    dly: np.ndarray,
+) -> None:
+    """Slot ``k`` at the time ``t = ta + c_st h`` of stage ``st`` of a whole step, from slot 0
+    (``ta``) without libm.
+
+    Each phase advances by ``w c_st h``, whose cosine and sine ``rot[st, u]`` were computed
+    once per run: ``sin(x + d) = sin x cos d + cos x sin d`` and the cosine alike; an
+    exponential delay's ``exp(-p2 t)`` is multiplied by ``drot[st, 0] = exp(-p2 c_st h)``, a
+    sinusoidal delay's phase rotated by ``drot[st]``. Within a few roundings of the direct
+    evaluation.
+    """
+    slot_t[k] = t
+    if delay_kind == EXPONENTIAL:
+        e = dly[0, 0] * drot[st, 0]
+        dly[k, 0] = e
+        T, dT, ddT = _delay_slot(delay_kind, delay_p, e, 0.0, 0.0)
+    elif delay_kind == SINUSOID:
+        rc = drot[st, 0]
+        rs = drot[st, 1]
+        dsn = dly[0, 0] * rc + dly[0, 1] * rs
+        dcs = dly[0, 1] * rc - dly[0, 0] * rs
+        dly[k, 0] = dsn
+        dly[k, 1] = dcs
+        T, dT, ddT = _delay_slot(delay_kind, delay_p, 0.0, dsn, dcs)
+    else:
+        T, dT, ddT = delay_eval(delay_kind, delay_p, t)
+    slot_T[k, 0] = T
+    slot_T[k, 1] = dT
+    slot_T[k, 2] = ddT
+    for u in range(rot.shape[1]):
+        rc = rot[st, u, 0]
+        rs = rot[st, u, 1]
+        psn[k, u] = psn[0, u] * rc + pcs[0, u] * rs
+        pcs[k, u] = pcs[0, u] * rc - psn[0, u] * rs
+    _slot_values(k, tab, uidx, psn, pcs, val, dval, ddval)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -196,7 +284,11 @@ def _copy_slot(
     val: np.ndarray,
     dval: np.ndarray,
     ddval: np.ndarray,
+    psn: np.ndarray,
+    pcs: np.ndarray,
+    dly: np.ndarray,
 ) -> None:
+    """Copy time slot ``src`` into ``dst``."""
     slot_t[dst] = slot_t[src]
     for c in range(3):
         slot_T[dst, c] = slot_T[src, c]
@@ -205,6 +297,11 @@ def _copy_slot(
     for j in range(dval.shape[1]):
         dval[dst, j] = dval[src, j]
         ddval[dst, j] = ddval[src, j]
+    for u in range(psn.shape[1]):
+        psn[dst, u] = psn[src, u]
+        pcs[dst, u] = pcs[src, u]
+    dly[dst, 0] = dly[src, 0]
+    dly[dst, 1] = dly[src, 1]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -428,8 +525,8 @@ def _loop(
         logs
     )
     ht, hq, hdq, hddq = history
-    tab, uidx, uw, uphi, ucos = table
-    slot_t, slot_T, val, dval, ddval, sn, cs, stime, sslot = slots
+    tab, uidx, uw, uphi = table
+    slot_t, slot_T, val, dval, ddval, psn, pcs, dly, rot, drot, stime, sslot = slots
     Y, K, U, Sv, DXC, NT = state
     n = 2
     S = rk_b.shape[0]
@@ -465,6 +562,7 @@ def _loop(
     jrow = 0  # (i + 1) // n_sub: that control instant
     ilog = 0  # jrow % log_every
     r = 0  # jrow // log_every: its log row
+    seg_first = True  # the segment starts its step (no kink before it in the step)
     while True:
         if i < 0:
             tb = 0.0
@@ -482,18 +580,38 @@ def _loop(
         hs = tb - ta
         at_control = last and step_control
         do_log = last and step_log
-        # time slots: slot 0 holds ta (none at t = 0), then the stage times and tb, each once
+        # time slots: slot 0 holds ta (none at t = 0), then tb, then the other stage times,
+        # each once. tb is evaluated directly (libm) and becomes the next step's slot 0; in a
+        # step not split by a kink the stages inside it are rotated from slot 0.
         ns = 1 if i >= 0 else 0
-        for st in range(1 if i >= 0 else S, S + 1):
-            ts = ta + rk_c[st] * hs if st < S else tb
+        k = 0
+        while k < ns and slot_t[k] != tb:
+            k += 1
+        if k == ns:
+            _fill_slot(
+                k, tb, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val, dval,
+                ddval, psn, pcs, dly,
+            )  # fmt: skip
+            ns += 1
+        stime[S] = tb
+        sslot[S] = k
+        whole = seg_first and last  # a whole step [i h, (i + 1) h]
+        for st in range(1 if i >= 0 else S, S):
+            ts = ta + rk_c[st] * hs
             k = 0
             while k < ns and slot_t[k] != ts:
                 k += 1
             if k == ns:
-                _fill_slot(
-                    k, ts, delay_kind, delay_p, tab, uidx, uw, uphi, ucos, sn, cs, slot_t, slot_T,
-                    val, dval, ddval,
-                )  # fmt: skip
+                if whole:
+                    _fill_slot_rotated(
+                        k, st, ts, delay_kind, delay_p, tab, uidx, rot, drot, slot_t, slot_T,
+                        val, dval, ddval, psn, pcs, dly,
+                    )  # fmt: skip
+                else:
+                    _fill_slot(
+                        k, ts, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val,
+                        dval, ddval, psn, pcs, dly,
+                    )  # fmt: skip
                 ns += 1
             stime[st] = ts
             sslot[st] = k
@@ -627,8 +745,9 @@ def _loop(
                 hcount += 1
         if status != OK:
             break
-        _copy_slot(kb, 0, slot_t, slot_T, val, dval, ddval)  # tb is the next ta
+        _copy_slot(kb, 0, slot_t, slot_T, val, dval, ddval, psn, pcs, dly)  # tb: next ta
         ta = tb
+        seg_first = last
         if last:
             i += 1
             if i == n_steps:
@@ -754,16 +873,33 @@ def run_kernel(
     if n != 2 or mass_pert.shape[1] != 2:
         raise ValueError("the compiled loop simulates two-joint arms with two masses")
     # every workspace of the loop is allocated here, so that the loop itself allocates nothing
-    tab, uidx, uw, uphi, ucos = _sine_table(traj, mass_pert, dist)
+    tab, uidx, uw, uphi = _sine_table(traj, mass_pert, dist)
     NS = S + 1  # distinct times of a step at most: its start, its stage times, its end
+    NU = uw.shape[0]
+    # rotations of each phase and of the delay by each stage's c h (_fill_slot_rotated)
+    rot = np.zeros((S, NU, 2))
+    drot = np.zeros((S, 2))
+    for st in range(S):
+        ch = rk_c[st] * h
+        for u in range(NU):
+            rot[st, u, 0] = np.cos(uw[u] * ch)
+            rot[st, u, 1] = np.sin(uw[u] * ch)
+        if delay_kind == EXPONENTIAL:
+            drot[st, 0] = np.exp(-delay_p[2] * ch)
+        elif delay_kind == SINUSOID:
+            drot[st, 0] = np.cos(delay_p[2] * ch)
+            drot[st, 1] = np.sin(delay_p[2] * ch)
     slots = (
         np.full(NS, np.nan),  # slot_t: the time of each slot
         np.zeros((NS, 3)),  # slot_T: T, T', T''
         np.zeros((NS, tab.shape[0])),  # val: sine table rows
         np.zeros((NS, n)),  # dval: trajectory derivatives
         np.zeros((NS, n)),  # ddval
-        np.zeros(uw.shape[0]),  # sn: one sine per distinct phase
-        np.zeros(uw.shape[0]),  # cs
+        np.zeros((NS, NU)),  # psn: sine of each distinct phase
+        np.zeros((NS, NU)),  # pcs: its cosine
+        np.zeros((NS, 2)),  # dly: the delay's exp(-p2 t), or the sine and cosine of its phase
+        rot,
+        drot,
         np.zeros(S + 1),  # stime: time of each stage of the current step (index S: its end)
         np.zeros(S + 1, dtype=np.int64),  # sslot: and its slot
     )
@@ -783,5 +919,5 @@ def run_kernel(
     return _loop(
         model_kind, model_p, payload_ev, ctrl_kind, ctrl_p, ctrl_x0, delay_kind, delay_p,
         ref_source, q0, dq0, h, n_sub, n_ctrl, continuous, rk_a, rk_b, rk_c, splits, log_every,
-        log_all, dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi, ucos), slots, state,
+        log_all, dq_max, logs, (ht, hq, hdq, hddq), (tab, uidx, uw, uphi), slots, state,
     )  # fmt: skip

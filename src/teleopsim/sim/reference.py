@@ -30,6 +30,53 @@ def _sin4(c, t):
     return c[0] + c[1] * sn, c[1] * c[2] * cs, -c[1] * c[2] * c[2] * sn
 
 
+class _Inputs:
+    """The time-dependent inputs at one time ``t``, as the kernel's time slots hold them.
+
+    Directly (``base=None``): each sine-form input from the sine and cosine of its phase
+    ``c2 t + c3``, the delay from ``_delay``. Rotated (a stage inside a step not split by a
+    kink, ``t = ta + c h``): each phase's sine and cosine from ``base``'s (the step start) by
+    the angle-sum identities with ``cos, sin(c2 c h)``, an exponential delay's ``exp`` times
+    ``exp(-rate c h)``, a sinusoidal delay's phase rotated; as ``sim._kernel._fill_slot`` and
+    ``_fill_slot_rotated``.
+    """
+
+    def __init__(self, t, delay, base=None, ch=0.0):
+        self.t, self.d, self.base, self.ch = t, delay, base, ch
+
+    def phase(self, w, phi):
+        if self.base is None:
+            ph = w * self.t + phi
+            return math.sin(ph), math.cos(ph)
+        sn, cs = self.base.phase(w, phi)
+        rc, rs = math.cos(w * self.ch), math.sin(w * self.ch)
+        return sn * rc + cs * rs, cs * rc - sn * rs
+
+    def sin4(self, c):
+        sn, cs = self.phase(c[2], c[3])
+        return c[0] + c[1] * sn, c[1] * c[2] * cs, -c[1] * c[2] * c[2] * sn
+
+    def exp_delay(self):
+        if self.base is None:
+            return math.exp(-self.d.rate * self.t)
+        return self.base.exp_delay() * math.exp(-self.d.rate * self.ch)
+
+    def delay(self):
+        d = self.d
+        if d.kind == "exponential":
+            e = self.exp_delay()
+            a, r = d.amplitude, d.rate
+            return d.final - a * e, a * r * e, -a * r * r * e
+        if d.kind == "sinusoid":
+            sn, cs = self.phase(d.frequency, d.phase)
+            return (
+                d.mean + d.amplitude * sn,
+                d.amplitude * d.frequency * cs,
+                -d.amplitude * d.frequency * d.frequency * sn,
+            )
+        return _delay(d, self.t)
+
+
 def _delay(d, t):
     """(T, T', T'') of a delay profile, as ``channels._kernels.delay_eval``."""
     kind = d.kind
@@ -245,14 +292,14 @@ class _Channel:
         self.dq.append(list(dq))
         self.ddq.append(list(ddq))
 
-    def reference(self, t, arrived, traj):
+    def reference(self, inp, arrived, traj):
         n = len(traj)
-        d = self.sc.channel.delay
         desired = self.sc.channel.reference == "desired"
         if not arrived:
             q0 = [_sin4(traj[j], 0.0)[0] for j in range(n)] if desired else list(self.q[0])
             return q0, [0.0] * n, [0.0] * n
-        T, dT, ddT = _delay(d, t)
+        t = inp.t
+        T, dT, ddT = inp.delay()
         tau = max(t - T, 0.0)
         if desired:
             y, v, a = zip(*(_sin4(traj[j], tau) for j in range(n)), strict=True)
@@ -324,10 +371,11 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
     def arrived(a, t):
         return a == 0 or t - _delay(delay, t)[0] >= -1e-12
 
-    def reference(a, t, arr):
+    def reference(a, inp, arr):
         if a == 0:
-            return tuple(list(x) for x in zip(*(_sin4(traj[j], t) for j in range(n)), strict=True))
-        return ch.reference(t, arr, traj)
+            rows = (inp.sin4(traj[j]) for j in range(n))
+            return tuple(list(x) for x in zip(*rows, strict=True))
+        return ch.reference(inp, arr, traj)
 
     Y = [list(a.q0) + list(a.dq0) + list(a.controller.initial_state()) for a in arms]
     U = [[0.0] * n, [0.0] * n]
@@ -337,7 +385,7 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
     logs: dict[str, list] = {k: [[], []] for k in ("q", "dq", "qr", "dqr", "u", "s", "chat")}
     log_t: list[float] = []
 
-    def rhs(a, t, y, pay, ref, trig):
+    def rhs(a, inp, y, pay, ref, trig):
         q, dq, xc = y[:n], y[n : 2 * n], y[2 * n :]
         qr, dqr, ddqr = ref
         if cont:
@@ -345,9 +393,9 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
             e1 = [qr[j] - q[j] for j in range(n)]
             e2 = [dqr[j] - dq[j] for j in range(n)]
             U[a], Sv[a], DXC[a] = _control(ctrls[a], xc, q, dq, e1, e2, ddqr, M0, C0, G0)
-        scale = [1.0 + _sin4(pert[a][k], t)[0] for k in range(nm)]
+        scale = [1.0 + inp.sin4(pert[a][k])[0] for k in range(nm)]
         M, Cdq, G = _terms(mp[a], scale, pay, trig, dq)
-        acc = _solve2(M, [U[a][j] + _sin4(dist[a][j], t)[0] - Cdq[j] - G[j] for j in range(n)])
+        acc = _solve2(M, [U[a][j] + inp.sin4(dist[a][j])[0] - Cdq[j] - G[j] for j in range(n)])
         return list(dq) + acc + (list(DXC[a]) if cont else [0.0] * 3)
 
     def sample(a, y, ref, trig):
@@ -384,11 +432,12 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
         return node[a][1]
 
     for a in range(2):
-        ref = reference(a, 0.0, arrived(a, 0.0))
+        at0 = _Inputs(0.0, delay)
+        ref = reference(a, at0, arrived(a, 0.0))
         trig = node_trig(a)
         if not cont:
             sample(a, Y[a], ref, trig)
-        Kst[a][0] = rhs(a, 0.0, Y[a], payload(a, 0.0), ref, trig)
+        Kst[a][0] = rhs(a, at0, Y[a], payload(a, 0.0), ref, trig)
         log(a, Y[a], ref)
         if not cont:
             Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
@@ -402,6 +451,7 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
     for i in range(n_ctrl * n_sub):
         t1 = (i + 1) * h
         ta = i * h
+        first = True  # the segment starts the step
         while True:
             while sp < len(splits) and splits[sp] <= ta + tol:
                 sp += 1
@@ -409,6 +459,16 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
             tb = t1 if last else splits[sp]
             hs = tb - ta
             at_control = last and (i + 1) % n_sub == 0
+            at_a, at_b = _Inputs(ta, delay), _Inputs(tb, delay)
+            whole = first and last  # a step not split by a kink: its stages are rotated
+
+            def inputs(ts, st, at_a=at_a, at_b=at_b, whole=whole):
+                if ts == at_a.t:
+                    return at_a
+                if ts == at_b.t:
+                    return at_b
+                return _Inputs(ts, delay, at_a, Cc[st] * h) if whole else _Inputs(ts, delay)
+
             for a in range(2):
                 pay = payload(a, ta)
                 arr = arrived(a, ta)
@@ -421,7 +481,8 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
                         ytmp.append(acc)
                     ts = ta + Cc[st] * hs
                     trig = _trig_near(ytmp[:n], node[a])
-                    Kst[a][st] = rhs(a, ts, ytmp, pay, reference(a, ts, arr), trig)
+                    inp = inputs(ts, st)
+                    Kst[a][st] = rhs(a, inp, ytmp, pay, reference(a, inp, arr), trig)
                 for d in range(len(Y[a])):
                     acc = 0.0
                     for st in range(S):
@@ -434,11 +495,11 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
                     or max(abs(x) for x in Y[a][n : 2 * n]) > sim.max_joint_speed
                 ):
                     raise NotImplementedError("the reference path does not handle divergence")
-                ref = reference(a, tb, arrived(a, tb))
+                ref = reference(a, at_b, arrived(a, tb))
                 trig = node_trig(a)
                 if at_control and not cont:
                     sample(a, Y[a], ref, trig)
-                Kst[a][0] = rhs(a, tb, Y[a], payload(a, tb), ref, trig)
+                Kst[a][0] = rhs(a, at_b, Y[a], payload(a, tb), ref, trig)
                 if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
                     log(a, Y[a], ref)
                 if at_control and not cont:
@@ -451,6 +512,7 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
             if last:
                 break
             ta = tb
+            first = False
     out = {k: np.array(v) for k, v in logs.items()}
     out["t"] = np.array(log_t)
     return out
