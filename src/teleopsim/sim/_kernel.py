@@ -363,13 +363,16 @@ def _stage_q(
 ) -> tuple[float, float, float, float]:
     """``(q1, q2, q1', q2')`` of Runge-Kutta stage ``st``: ``Ya + hs sum_jj rk_a[st, jj] Ka[jj]``.
 
-    Summed over ``jj`` in order; stage 0 is ``Ya`` itself.
+    Summed over ``jj`` in order; stage 0 is ``Ya`` itself. Zero coefficients (RK4 has three)
+    are skipped: adding ``0 * K`` changes nothing but lengthens the chain of additions.
     """
     y0 = Ya[0]
     y1 = Ya[1]
     y2 = Ya[2]
     y3 = Ya[3]
     for jj in range(st):
+        if rk_a[st, jj] == 0.0:
+            continue
         w = hs * rk_a[st, jj]
         y0 += w * Ka[jj, 0]
         y1 += w * Ka[jj, 1]
@@ -387,6 +390,8 @@ def _stage_xc(
     x1 = Ya[5]
     x2 = Ya[6]
     for jj in range(st):
+        if rk_a[st, jj] == 0.0:
+            continue
         w = hs * rk_a[st, jj]
         x0 += w * Ka[jj, 4]
         x1 += w * Ka[jj, 5]
