@@ -200,7 +200,7 @@ def test_rotated_time_slots_match_direct_evaluation(delay_kind):
         rotd, direct = slots(), slots()
         kd = args["delay_kind"]
         k._fill_slot.py_func(0, ta, kd, p, tab, uidx, uw, uphi, *rotd)
-        k._fill_slot_rotated.py_func(1, st, ts, kd, p, tab, uidx, rot, drot, *rotd)
+        k._fill_slot_rotated.py_func(1, 0, st, ts, kd, p, tab, uidx, rot, drot, *rotd)
         k._fill_slot.py_func(1, ts, kd, p, tab, uidx, uw, uphi, *direct)
         for got, want in zip(rotd[1:], direct[1:], strict=True):
             np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-14)

@@ -223,6 +223,7 @@ def _fill_slot(
 @njit(cache=True, _nrt=False, inline="always")
 def _fill_slot_rotated(
     k: int,
+    k0: int,
     st: int,
     t: float,
     delay_kind: int,
@@ -240,8 +241,8 @@ def _fill_slot_rotated(
     pcs: np.ndarray,
     dly: np.ndarray,
 ) -> None:
-    """Slot ``k`` at the time ``t = ta + c_st h`` of stage ``st`` of a whole step, from slot 0
-    (``ta``) without libm.
+    """Slot ``k`` at the time ``t = ta + c_st h`` of stage ``st`` of a whole step, from slot
+    ``k0`` (``ta``) without libm.
 
     Each phase advances by ``w c_st h``, whose cosine and sine ``rot[st, u]`` were computed
     once per run: ``sin(x + d) = sin x cos d + cos x sin d`` and the cosine alike; an
@@ -251,14 +252,14 @@ def _fill_slot_rotated(
     """
     slot_t[k] = t
     if delay_kind == EXPONENTIAL:
-        e = dly[0, 0] * drot[st, 0]
+        e = dly[k0, 0] * drot[st, 0]
         dly[k, 0] = e
         T, dT, ddT = _delay_slot(delay_kind, delay_p, e, 0.0, 0.0)
     elif delay_kind == SINUSOID:
         rc = drot[st, 0]
         rs = drot[st, 1]
-        dsn = dly[0, 0] * rc + dly[0, 1] * rs
-        dcs = dly[0, 1] * rc - dly[0, 0] * rs
+        dsn = dly[k0, 0] * rc + dly[k0, 1] * rs
+        dcs = dly[k0, 1] * rc - dly[k0, 0] * rs
         dly[k, 0] = dsn
         dly[k, 1] = dcs
         T, dT, ddT = _delay_slot(delay_kind, delay_p, 0.0, dsn, dcs)
@@ -270,38 +271,9 @@ def _fill_slot_rotated(
     for u in range(rot.shape[1]):
         rc = rot[st, u, 0]
         rs = rot[st, u, 1]
-        psn[k, u] = psn[0, u] * rc + pcs[0, u] * rs
-        pcs[k, u] = pcs[0, u] * rc - psn[0, u] * rs
+        psn[k, u] = psn[k0, u] * rc + pcs[k0, u] * rs
+        pcs[k, u] = pcs[k0, u] * rc - psn[k0, u] * rs
     _slot_values(k, tab, uidx, psn, pcs, val, dval, ddval)
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def _copy_slot(
-    src: int,
-    dst: int,
-    slot_t: np.ndarray,
-    slot_T: np.ndarray,
-    val: np.ndarray,
-    dval: np.ndarray,
-    ddval: np.ndarray,
-    psn: np.ndarray,
-    pcs: np.ndarray,
-    dly: np.ndarray,
-) -> None:
-    """Copy time slot ``src`` into ``dst``."""
-    slot_t[dst] = slot_t[src]
-    for c in range(3):
-        slot_T[dst, c] = slot_T[src, c]
-    for r in range(val.shape[1]):
-        val[dst, r] = val[src, r]
-    for j in range(dval.shape[1]):
-        dval[dst, j] = dval[src, j]
-        ddval[dst, j] = ddval[src, j]
-    for u in range(psn.shape[1]):
-        psn[dst, u] = psn[src, u]
-        pcs[dst, u] = pcs[src, u]
-    dly[dst, 0] = dly[src, 0]
-    dly[dst, 1] = dly[src, 1]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -568,6 +540,7 @@ def _loop(
     ilog = 0  # jrow % log_every
     r = 0  # jrow // log_every: its log row
     seg_first = True  # the segment starts its step (no kink before it in the step)
+    ka = 1  # the slot of ta (the node t = 0 goes into slot 0)
     while True:
         if i < 0:
             tb = 0.0
@@ -585,39 +558,40 @@ def _loop(
         hs = tb - ta
         at_control = last and step_control
         do_log = last and step_log
-        # time slots: slot 0 holds ta (none at t = 0), then tb, then the other stage times,
-        # each once. tb is evaluated directly (libm) and becomes the next step's slot 0; in a
-        # step not split by a kink the stages inside it are rotated from slot 0.
-        ns = 1 if i >= 0 else 0
-        k = 0
-        while k < ns and slot_t[k] != tb:
-            k += 1
-        if k == ns:
-            _fill_slot(
-                k, tb, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val, dval,
-                ddval, psn, pcs, dly,
-            )  # fmt: skip
-            ns += 1
+        # time slots: slots 0 and 1 hold ta and tb, in turns (ka is ta's: the previous step's
+        # tb), slots from 2 the other stage times, each once. tb is evaluated directly
+        # (libm); in a step not split by a kink the stages inside it are rotated from ta.
+        kb = 1 - ka
+        _fill_slot(
+            kb, tb, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val, dval, ddval,
+            psn, pcs, dly,
+        )  # fmt: skip
         stime[S] = tb
-        sslot[S] = k
+        sslot[S] = kb
+        ns = 2
         whole = seg_first and last  # a whole step [i h, (i + 1) h]
         for st in range(1 if i >= 0 else S, S):
             ts = ta + rk_c[st] * hs
-            k = 0
-            while k < ns and slot_t[k] != ts:
-                k += 1
-            if k == ns:
-                if whole:
-                    _fill_slot_rotated(
-                        k, st, ts, delay_kind, delay_p, tab, uidx, rot, drot, slot_t, slot_T,
-                        val, dval, ddval, psn, pcs, dly,
-                    )  # fmt: skip
-                else:
-                    _fill_slot(
-                        k, ts, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val,
-                        dval, ddval, psn, pcs, dly,
-                    )  # fmt: skip
-                ns += 1
+            if ts == slot_t[ka]:
+                k = ka
+            elif ts == tb:
+                k = kb
+            else:
+                k = 2
+                while k < ns and slot_t[k] != ts:
+                    k += 1
+                if k == ns:
+                    if whole:
+                        _fill_slot_rotated(
+                            k, ka, st, ts, delay_kind, delay_p, tab, uidx, rot, drot, slot_t,
+                            slot_T, val, dval, ddval, psn, pcs, dly,
+                        )  # fmt: skip
+                    else:
+                        _fill_slot(
+                            k, ts, delay_kind, delay_p, tab, uidx, uw, uphi, slot_t, slot_T, val,
+                            dval, ddval, psn, pcs, dly,
+                        )  # fmt: skip
+                    ns += 1
             stime[st] = ts
             sslot[st] = k
         kb = sslot[S]
@@ -634,7 +608,7 @@ def _loop(
             mrow = n + a * NM  # its mass perturbation rows in the sine table
             drow = n + 2 * NM + a * n  # its disturbance rows
             pay_a = _payload(payload_ev, a, ta)
-            arrived_a = a == 0 or _arrived(slot_t, slot_T, 0)
+            arrived_a = a == 0 or _arrived(slot_t, slot_T, ka)
             rk = -1  # slot of the reference now in ref (-1: none yet)
             r_arrived = False  # ... and whether it was computed as arrived
             ref = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # qr1, qr2, qr1', qr2', qr1'', qr2''
@@ -750,7 +724,7 @@ def _loop(
                 hcount += 1
         if status != OK:
             break
-        _copy_slot(kb, 0, slot_t, slot_T, val, dval, ddval, psn, pcs, dly)  # tb: next ta
+        ka = kb  # tb is the next ta
         ta = tb
         seg_first = last
         if last:
@@ -879,7 +853,7 @@ def run_kernel(
         raise ValueError("the compiled loop simulates two-joint arms with two masses")
     # every workspace of the loop is allocated here, so that the loop itself allocates nothing
     tab, uidx, uw, uphi = _sine_table(traj, mass_pert, dist)
-    NS = S + 1  # distinct times of a step at most: its start, its stage times, its end
+    NS = S + 2  # slots: ta and tb (in turns), then the other stage times
     NU = uw.shape[0]
     # rotations of each phase and of the delay by each stage's c h (_fill_slot_rotated)
     rot = np.zeros((S, NU, 2))
