@@ -204,3 +204,27 @@ def test_rotated_time_slots_match_direct_evaluation(delay_kind):
         k._fill_slot.py_func(1, ts, kd, p, tab, uidx, uw, uphi, *direct)
         for got, want in zip(rotd[1:], direct[1:], strict=True):
             np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-14)
+
+
+def test_node_trigonometry_stays_within_roundings_of_libm():
+    # the kernel's node sines and cosines: libm every NODE_ANCHOR-th node, rotated from the
+    # previous node in between. Replayed along a logged paper trajectory (both arms, 20 s,
+    # every node), they stay within a few roundings of math.cos/sin of each node angle.
+    from teleopsim.models import _kernels as mk
+    from teleopsim.sim import _kernel as k
+
+    res = simulate(load_scenario("paper-anftsmc-v1"))
+    worst = 0.0
+    for a in range(2):
+        q = res.q[a]
+        prev = None
+        for i in range(q.shape[0]):
+            q1, q2 = float(q[i, 0]), float(q[i, 1])
+            if i % k.NODE_ANCHOR == 0:
+                trig = mk.trig2.py_func(0, q1, q2)
+            else:
+                trig = mk.trig2_near.py_func(0, q1, q2, *prev)
+            prev = (q1, q2, *trig)
+            want = (np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2))
+            worst = max(worst, float(np.max(np.abs(np.subtract(trig, want)))))
+    assert worst <= 8 * np.finfo(float).eps, worst

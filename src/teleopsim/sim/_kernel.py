@@ -65,6 +65,9 @@ REF_MASTER = 0  # q_sd(t) = q_m(t - T(t))        (Sec. V, default)
 REF_DESIRED = 1  # q_sd(t) = q_md(t - T(t))      (Sec. III)
 
 _ARRIVED_TOL = 1e-12  # tau >= -tol counts as "the first sample has arrived"
+# An arm's sines and cosines at a node come from libm at every NODE_ANCHOR-th node and are
+# rotated from the previous node's in between (models._kernels.trig2_near)
+NODE_ANCHOR = 16
 
 
 @njit(cache=True, _nrt=False)
@@ -504,7 +507,7 @@ def _loop(
     ht, hq, hdq, hddq = history
     tab, uidx, uw, uphi = table
     slot_t, slot_T, val, dval, ddval, psn, pcs, dly, rot, drot, stime, sslot = slots
-    Y, K, U, Sv, DXC, NT = state
+    Y, K, U, Sv, DXC, NT, NC = state
     n = 2
     S = rk_b.shape[0]
     NM = 2
@@ -657,7 +660,17 @@ def _loop(
                 # trigonometric functions, shared by the nominal model and the plant: from
                 # libm at the node, from the node's values at the stages of the step after it
                 if kst == 0:
-                    c1, s1, c2, s2 = trig2(model_kind, q1, q2)
+                    # the node: libm every NODE_ANCHOR-th node, else rotated from the last
+                    # node (as a stage is), so rotation errors never build up over more
+                    # than NODE_ANCHOR nodes
+                    if NC[a] % NODE_ANCHOR == 0:
+                        c1, s1, c2, s2 = trig2(model_kind, q1, q2)
+                    else:
+                        c1, s1, c2, s2 = trig2_near(
+                            model_kind, q1, q2, NT[a, 0], NT[a, 1], NT[a, 2], NT[a, 3],
+                            NT[a, 4], NT[a, 5],
+                        )  # fmt: skip
+                    NC[a] += 1
                     NT[a, 0] = q1
                     NT[a, 1] = q2
                     NT[a, 2] = c1
@@ -890,6 +903,7 @@ def run_kernel(
         np.zeros((2, n)),  # Sv: its sliding variable
         np.zeros((2, NX)),  # DXC: its controller state derivative
         np.zeros((2, 6)),  # NT: its q and cos, sin of q at the last node
+        np.zeros(2, dtype=np.int64),  # NC: its nodes so far
     )
     logs = (
         log_t, log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale,

@@ -108,6 +108,7 @@ def _delay(d, t):
 
 
 SMALL_ANGLE = 1.0 / 32.0  # as models._kernels
+NODE_ANCHOR = 16  # as sim._kernel
 
 
 def _trig(q):
@@ -426,10 +427,15 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
     # the sines and cosines at each arm's last node; a stage's come from them (_trig_near)
     node = [None, None]
 
+    n_nodes = [0, 0]
+
     def node_trig(a):
+        # libm every NODE_ANCHOR-th node, rotated from the previous node in between
         q = Y[a][:n]
-        node[a] = (list(q), _trig(q))
-        return node[a][1]
+        trig = _trig(q) if n_nodes[a] % NODE_ANCHOR == 0 else _trig_near(q, node[a])
+        n_nodes[a] += 1
+        node[a] = (list(q), trig)
+        return trig
 
     for a in range(2):
         at0 = _Inputs(0.0, delay)
