@@ -5,16 +5,20 @@ buffers so that the simulation loop allocates nothing. A model is selected by an
 ``kind`` and described by a float parameter vector ``p``; the Python classes in this package
 pack ``p`` and call these same kernels, so the Python API and the simulator cannot disagree.
 
-The trigonometric functions of ``q`` are evaluated once per integrator stage by
-:func:`model_trig` (only those the model uses) and shared by the true plant, the nominal model
-and the controller.
+The simulation loop calls the scalar forms (:func:`trig2`, :func:`trig2_near`, :func:`terms2`,
+:func:`solve2`), which return tuples; the array forms (:func:`model_trig`, :func:`model_terms`)
+wrap the same functions for the Python API and the tests. The trigonometric functions of ``q``
+are evaluated once per integrator stage and shared by the true plant, the nominal model and
+the controller; at a stage they are rotated from the node's (:func:`trig2_near`).
 
 The kernels take arrays but never allocate or keep one, so they are compiled without Numba's
 reference counting (``_nrt=False``): with it, every call from the simulation loop would pay
 atomic increments and decrements on each array argument, which cost more than the dynamics.
 
-Adding a model (for instance a URDF-backed chain) means a new ``kind`` branch in
-:func:`model_trig` and :func:`model_terms`; the simulator and the controllers do not change.
+Adding a two-joint model means a new ``kind`` branch in :func:`trig2` and :func:`terms2`; the
+simulator and the controllers do not change. The loop is written for two joints; a model with
+more joints would need it generalised (the array kernels here and in ``controllers`` are the
+place to start).
 """
 
 from __future__ import annotations

@@ -4,8 +4,10 @@ Everything here is a Numba kernel over plain arrays; :mod:`teleopsim.sim.simulat
 :class:`~teleopsim.sim.scenario.Scenario` into these arrays and unpacks the logs. State is
 passed explicitly; nothing is global.
 
-Arms are indexed 0 (master) and 1 (slave). Each arm's integrated state is
-``y = [q (n), q' (n), xc (NX)]``, where ``xc`` is the controller state (ANFTSMC's estimates).
+Arms are indexed 0 (master) and 1 (slave); each is a two-joint arm with two masses (the loop
+is written for two joints, on scalars). Each arm's integrated state is
+``y = [q1, q2, q1', q2', xc0, xc1, xc2]``, where ``xc`` is the controller state (ANFTSMC's
+estimates).
 
 Order of operations in one step ``[ta, tb]`` (a step may be split at known kinks):
 
@@ -24,27 +26,38 @@ Controller modes:
 * ``continuous``: the control is evaluated at every integrator stage, and the estimates are
   part of the integrated state, as Simulink runs continuous blocks under a fixed-step solver.
 
-Cost (under a microsecond per step of both arms with RK4; ``benchmarks/profile_kernel.py``):
+Cost: about 350-370 ns per step of both arms with RK4 on the 2-core Xeon the benchmarks ran
+on (``benchmarks/profile_kernel.py``; ``make bench``). A step is ten model evaluations (four
+stages of each arm and the controllers' nominal models) and a step's stages form a chain of
+dependent operations, so what counts is the work and the length of that chain:
 
 * nothing is evaluated twice. The time-dependent inputs (the master's desired trajectory,
   every mass perturbation and disturbance, all of the form ``c0 + c1 sin(c2 t + c3)``, and the
   delay ``T(t)``) are evaluated once per distinct time of a step, in a *time slot* shared by
-  both arms, with one sine per distinct phase ``c2 t + c3`` (and a cosine where a derivative
-  is used). The trigonometric functions of ``q`` are evaluated once per stage and shared by
-  the control law (nominal model) and the plant (true model). An arm's reference is
-  recomputed only when the stage time changes (RK4's two middle stages share it, and its
-  last stage shares it with the next step's first);
+  both arms, with one sincos per distinct phase ``c2 t + c3``. The trigonometric functions of
+  ``q`` are evaluated once per stage and shared by the control law (nominal model) and the
+  plant (true model). An arm's reference is recomputed only when the stage time changes
+  (RK4's two middle stages share it, and its last stage shares it with the next step's first);
+* few libm calls. Inside a step the stage-time inputs are rotated from the step start's
+  (:func:`_fill_slot_rotated`) and the stages' sines of ``q`` from the node's
+  (``models._kernels.trig2_near``); the nodes' sines are rotated from the previous node's,
+  with libm every ``NODE_ANCHOR``-th node so that errors cannot build up; the paper's
+  exponents avoid ``pow`` (``controllers._kernels.apow``). Every such value is within a few
+  roundings of the direct evaluation (tested);
+* scalars, no branches on data: the loop works on the two joints' scalars (``terms2``,
+  ``solve2``, ``control_law2``, ``delayed_reference2`` return tuples), and sign functions are
+  selects, since on a sliding surface the sign of ``s`` flips unpredictably;
 * no reference counting: :func:`run_kernel` allocates every workspace and hands them to
   :func:`_loop`, which like all the kernels it calls is compiled without Numba's reference
   counting (``_nrt=False``; none of them allocates or keeps an array). With it, every array
   argument of every call, and every view, would cost atomic operations, more than the
-  arithmetic. Without it a view (``Y[a]``, ``ys[:n]``) costs a few instructions;
-* few calls: the helpers marked ``inline="always"`` (here, and the channel and linear-algebra
-  kernels the loop uses) are inlined into :func:`_loop`, nearly all at one call site; no call
-  has more than 30 arguments (Python compiles longer calls into a call on a built tuple,
-  which Numba can neither inline nor pass without refcounting);
-* the outputs are bit for bit those of the straightforward evaluation: the same operations in
-  the same order, only not repeated.
+  arithmetic. Without it a view (``Y[a]``) costs a few instructions;
+* few calls: the helpers marked ``inline="always"`` are inlined into :func:`_loop`; no call has
+  more than 30 arguments (Python compiles longer calls into a call on a built tuple, which
+  Numba can neither inline nor pass without refcounting).
+
+:mod:`teleopsim.sim.reference` evaluates the same expressions in the same order in pure
+Python, so the two agree bit for bit on the paper's runs (``tests/test_reference.py``).
 """
 
 from __future__ import annotations
