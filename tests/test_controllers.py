@@ -80,7 +80,7 @@ def test_kernel_matches_reference_transcription(ctrl):
         if ctrl.state_dim:
             xc[:3] = rng.uniform(0, 6, 3)
         M0, Cdq0, G0 = PAPER_ARM.terms(q, dq)
-        u, s, dxc, v = np.zeros(n), np.zeros(n), np.zeros(ck.NX), np.zeros(n)
+        u, s, dxc = np.zeros(n), np.zeros(n), np.zeros(ck.NX)
         ck.control_law(
             ctrl.kernel_id,
             ctrl.kernel_params(),
@@ -96,7 +96,6 @@ def test_kernel_matches_reference_transcription(ctrl):
             u,
             s,
             dxc,
-            v,
         )
         u_ref, s_ref, dxc_ref = reference_law(ctrl, xc[:3], q, dq, e1, e2, ddqr)
         # same arithmetic in a different order: agreement to a few ulps of the magnitudes

@@ -34,18 +34,28 @@ SINUSOID = 2
 PIECEWISE_LINEAR = 3
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def delay_from_exp(p: np.ndarray, e: float) -> tuple[float, float, float]:
+    """``(T, T', T'')`` of an ``EXPONENTIAL`` delay from ``e = exp(-p2 t)``."""
+    return p[0] - p[1] * e, p[1] * p[2] * e, -p[1] * p[2] * p[2] * e
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def delay_from_phase(p: np.ndarray, sn: float, cs: float) -> tuple[float, float, float]:
+    """``(T, T', T'')`` of a ``SINUSOID`` delay from the sine and cosine of its phase."""
+    return p[0] + p[1] * sn, p[1] * p[2] * cs, -p[1] * p[2] * p[2] * sn
+
+
 @njit(cache=True, _nrt=False)
 def delay_eval(kind: int, p: np.ndarray, t: float) -> tuple[float, float, float]:
     """Return ``(T, T', T'')`` of the delay profile at receiver time ``t`` (s, -, 1/s)."""
     if kind == CONSTANT:
         return p[0], 0.0, 0.0
     if kind == EXPONENTIAL:
-        e = np.exp(-p[2] * t)
-        return p[0] - p[1] * e, p[1] * p[2] * e, -p[1] * p[2] * p[2] * e
+        return delay_from_exp(p, np.exp(-p[2] * t))
     if kind == SINUSOID:
         ph = p[2] * t + p[3]
-        sn = np.sin(ph)
-        return p[0] + p[1] * sn, p[1] * p[2] * np.cos(ph), -p[1] * p[2] * p[2] * sn
+        return delay_from_phase(p, np.sin(ph), np.cos(ph))
     # PIECEWISE_LINEAR
     n = int(p[0])
     if t <= p[1]:
@@ -159,51 +169,6 @@ def history_interval(ht: np.ndarray, count: int, ptr: int, tau: float) -> tuple[
     return ptr, tau
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def history_lookup(
-    ht: np.ndarray,
-    hq: np.ndarray,
-    hdq: np.ndarray,
-    hddq: np.ndarray,
-    count: int,
-    ptr: int,
-    tau: float,
-    out_y: np.ndarray,
-    out_v: np.ndarray,
-    out_a: np.ndarray,
-) -> int:
-    """Interpolate the stored history at ``tau``; returns the updated interval pointer.
-
-    ``ht[:count]`` is non-decreasing. ``tau`` outside the stored span is clamped to its ends
-    (the simulator never asks for that: the master runs one step ahead of the slave).
-    The pointer makes a monotone sweep O(1) per query.
-    """
-    if count == 1:
-        for j in range(out_y.shape[0]):
-            out_y[j] = hq[0, j]
-            out_v[j] = hdq[0, j]
-            out_a[j] = hddq[0, j]
-        return 0
-    ptr, tau = history_interval(ht, count, ptr, tau)
-    t0 = ht[ptr]
-    t1 = ht[ptr + 1]
-    quintic_hermite(
-        t0,
-        t1,
-        hq[ptr],
-        hdq[ptr],
-        hddq[ptr],
-        hq[ptr + 1],
-        hdq[ptr + 1],
-        hddq[ptr + 1],
-        tau,
-        out_y,
-        out_v,
-        out_a,
-    )
-    return ptr
-
-
 @njit(cache=True, _nrt=False)
 def delay_eval_many(kind: int, p: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
     """``out[:, k] = (T, T', T'')`` at each time ``t[k]``; out has shape (3, len(t))."""
@@ -212,6 +177,55 @@ def delay_eval_many(kind: int, p: np.ndarray, t: np.ndarray, out: np.ndarray) ->
         out[0, k] = a
         out[1, k] = b
         out[2, k] = c
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _delayed_interval(
+    T: float, t: float, ht: np.ndarray, count: int, ptr: int
+) -> tuple[int, float, float, float]:
+    """Where ``tau = t - T`` falls in the history: ``(ptr, s, h, 1/h)`` of its interval.
+
+    ``tau`` is clamped to the stored span (:func:`history_interval`); with a single sample
+    (``count == 1``) there is no interval and ``ptr = 0, s = h = 1/h = 0``.
+    """
+    tau = t - T
+    if tau < ht[0]:
+        tau = ht[0]
+    if count == 1:
+        return 0, 0.0, 0.0, 0.0
+    ptr, tau = history_interval(ht, count, ptr, tau)
+    t0 = ht[ptr]
+    h = ht[ptr + 1] - t0
+    ih = 1.0 / h
+    return ptr, (tau - t0) * ih, h, ih
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _delayed_joint(
+    j: int,
+    dT: float,
+    ddT: float,
+    hq: np.ndarray,
+    hdq: np.ndarray,
+    hddq: np.ndarray,
+    count: int,
+    k: int,
+    s: float,
+    h: float,
+    ih: float,
+) -> tuple[float, float, float]:
+    """``(q_sd, q_sd', q_sd'')`` of joint ``j`` on the interval of :func:`_delayed_interval`.
+
+    The quintic Hermite interpolant of the history and the chain rule of SPEC 4.
+    """
+    if count == 1:
+        y, v, a = hq[0, j], hdq[0, j], hddq[0, j]
+    else:
+        y, v, a = _hermite_point(
+            s, h, ih, hq[k, j], hdq[k, j], hddq[k, j], hq[k + 1, j], hdq[k + 1, j], hddq[k + 1, j]
+        )
+    g = 1.0 - dT
+    return y, g * v, g * g * a - ddT * v
 
 
 @njit(cache=True, _nrt=False)
@@ -229,47 +243,13 @@ def delayed_reference(
     out_q: np.ndarray,
     out_dq: np.ndarray,
     out_ddq: np.ndarray,
-    iv: np.ndarray,
-    ia: np.ndarray,
 ) -> int:
     """The slave's reference ``q_sd(t) = q_m(t - T(t))`` and its two time derivatives.
 
     Before the first sample has arrived (``arrived`` false) it holds the first sample with zero
     derivatives. Otherwise it evaluates the quintic Hermite interpolant ``p`` of the history at
-    ``tau = t - T(t)`` and applies the chain rule of SPEC 4. ``iv, ia`` are (n,) workspaces.
-    Returns the updated history pointer. See :func:`delayed_reference_at`.
-    """
-    T = dT = ddT = 0.0  # not used before the first sample has arrived
-    if arrived:
-        T, dT, ddT = delay_eval(delay_kind, delay_p, t)
-    return delayed_reference_at(
-        T, dT, ddT, t, arrived, ht, hq, hdq, hddq, count, ptr, out_q, out_dq, out_ddq, iv, ia
-    )
-
-
-@njit(cache=True, _nrt=False, inline="always")
-def delayed_reference_at(
-    T: float,
-    dT: float,
-    ddT: float,
-    t: float,
-    arrived: bool,
-    ht: np.ndarray,
-    hq: np.ndarray,
-    hdq: np.ndarray,
-    hddq: np.ndarray,
-    count: int,
-    ptr: int,
-    out_q: np.ndarray,
-    out_dq: np.ndarray,
-    out_ddq: np.ndarray,
-    iv: np.ndarray,
-    ia: np.ndarray,
-) -> int:
-    """:func:`delayed_reference` with ``(T, T', T'')`` at ``t`` already evaluated.
-
-    The simulator evaluates the delay once per integrator stage time and shares it; the
-    delay values are ignored while ``arrived`` is false.
+    ``tau = t - T(t)`` and applies the chain rule of SPEC 4 (the module docstring). Returns the
+    updated history pointer. The simulation loop's form is :func:`delayed_reference2`.
     """
     n = out_q.shape[0]
     if not arrived:
@@ -278,14 +258,12 @@ def delayed_reference_at(
             out_dq[j] = 0.0
             out_ddq[j] = 0.0
         return ptr
-    tau = t - T
-    if tau < ht[0]:
-        tau = ht[0]
-    ptr = history_lookup(ht, hq, hdq, hddq, count, ptr, tau, out_q, iv, ia)
-    g = 1.0 - dT
+    T, dT, ddT = delay_eval(delay_kind, delay_p, t)
+    ptr, s, h, ih = _delayed_interval(T, t, ht, count, ptr)
     for j in range(n):
-        out_dq[j] = g * iv[j]
-        out_ddq[j] = g * g * ia[j] - ddT * iv[j]
+        out_q[j], out_dq[j], out_ddq[j] = _delayed_joint(
+            j, dT, ddT, hq, hdq, hddq, count, ptr, s, h, ih
+        )
     return ptr
 
 
@@ -303,32 +281,15 @@ def delayed_reference2(
     count: int,
     ptr: int,
 ) -> tuple[int, float, float, float, float, float, float]:
-    """:func:`delayed_reference_at` for a two-joint master, on scalars (the simulation loop's).
+    """:func:`delayed_reference` for a two-joint master on scalars, with ``(T, T', T'')`` at
+    ``t`` already evaluated (the simulation loop's form: it shares the delay between arms).
 
-    Returns ``(ptr, q1, q2, q1', q2', q1'', q2'')`` of ``q_sd`` at ``t``, with the same
-    arithmetic as the array form.
+    Returns ``(ptr, q1, q2, q1', q2', q1'', q2'')`` of ``q_sd`` at ``t``; the delay values are
+    ignored while ``arrived`` is false.
     """
     if not arrived:
         return ptr, hq[0, 0], hq[0, 1], 0.0, 0.0, 0.0, 0.0
-    tau = t - T
-    if tau < ht[0]:
-        tau = ht[0]
-    if count == 1:
-        ptr = 0
-        y1, v1, a1 = hq[0, 0], hdq[0, 0], hddq[0, 0]
-        y2, v2, a2 = hq[0, 1], hdq[0, 1], hddq[0, 1]
-    else:
-        ptr, tau = history_interval(ht, count, ptr, tau)
-        k = ptr
-        t0 = ht[k]
-        h = ht[k + 1] - t0
-        ih = 1.0 / h
-        s = (tau - t0) * ih
-        y1, v1, a1 = _hermite_point(
-            s, h, ih, hq[k, 0], hdq[k, 0], hddq[k, 0], hq[k + 1, 0], hdq[k + 1, 0], hddq[k + 1, 0]
-        )
-        y2, v2, a2 = _hermite_point(
-            s, h, ih, hq[k, 1], hdq[k, 1], hddq[k, 1], hq[k + 1, 1], hdq[k + 1, 1], hddq[k + 1, 1]
-        )
-    g = 1.0 - dT
-    return ptr, y1, y2, g * v1, g * v2, g * g * a1 - ddT * v1, g * g * a2 - ddT * v2
+    ptr, s, h, ih = _delayed_interval(T, t, ht, count, ptr)
+    y1, v1, a1 = _delayed_joint(0, dT, ddT, hq, hdq, hddq, count, ptr, s, h, ih)
+    y2, v2, a2 = _delayed_joint(1, dT, ddT, hq, hdq, hddq, count, ptr, s, h, ih)
+    return ptr, y1, y2, v1, v2, a1, a2

@@ -1,7 +1,9 @@
 """The ideal channel as a Python object: interpolate a master history through a delay.
 
-The compiled simulator calls the same kernel (:func:`teleopsim.channels._kernels.
-delayed_reference`) at every stage; this wrapper exposes it for analysis and tests.
+The compiled simulator evaluates the same interpolation and chain rule at every stage
+(:func:`teleopsim.channels._kernels.delayed_reference2`, the scalar form of
+:func:`~teleopsim.channels._kernels.delayed_reference`, which this wrapper calls); this wrapper
+exposes it for analysis and tests.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ class IdealChannel:
     def reference(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         """``(q_sd, q_sd', q_sd'')`` at receiver time ``t``, each shape (n,)."""
         n = self.q.shape[1]
-        out = np.empty((5, n))
+        out = np.empty((3, n))
         _kernels.delayed_reference(
             self.delay.kernel_id,
             self.delay.kernel_params(),
@@ -77,7 +79,5 @@ class IdealChannel:
             out[0],
             out[1],
             out[2],
-            out[3],
-            out[4],
         )
         return out[0].copy(), out[1].copy(), out[2].copy()

@@ -236,17 +236,13 @@ def control_law(
     u: np.ndarray,
     s: np.ndarray,
     dxc: np.ndarray,
-    v: np.ndarray,
 ) -> None:
-    """Evaluate the control law of a two-joint arm into ``u, s, dxc`` (arrays of
-    :func:`control_law2`; ``v`` is unused and kept for the signature). See the module
-    docstring."""
+    """Evaluate the control law of a two-joint arm into ``u, s, dxc``: the array form of
+    :func:`control_law2`, for the Python API and the tests. See the module docstring."""
     u[0], u[1], s[0], s[1], dxc[0], dxc[1], dxc[2] = control_law2(
         kind, p, xc[0], xc[1], xc[2], q[0], q[1], dq[0], dq[1], e1[0], e1[1], e2[0], e2[1],
         ddqr[0], ddqr[1], M0[0, 0], M0[0, 1], M0[1, 1], Cdq0[0], Cdq0[1], G0[0], G0[1],
     )  # fmt: skip
-    for k in range(3, dxc.shape[0]):
-        dxc[k] = 0.0
 
 
 @njit(cache=True, _nrt=False)

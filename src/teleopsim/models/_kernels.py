@@ -141,7 +141,7 @@ def terms2(
 
 @njit(cache=True, _nrt=False, inline="always")
 def solve2(M11: float, M12: float, M22: float, b1: float, b2: float) -> tuple[float, float]:
-    """Solve ``M x = b`` for a symmetric 2 x 2 ``M`` in closed form (as :func:`solve_spd`)."""
+    """Solve ``M x = b`` for a symmetric 2 x 2 ``M`` in closed form (by Cramer's rule)."""
     inv_det = 1.0 / (M11 * M22 - M12 * M12)
     return (M22 * b1 - M12 * b2) * inv_det, (M11 * b2 - M12 * b1) * inv_det
 
@@ -204,7 +204,8 @@ def model_terms(
 
 @njit(cache=True, _nrt=False, inline="always")
 def solve_spd(M: np.ndarray, b: np.ndarray, x: np.ndarray, L: np.ndarray) -> None:
-    """Solve ``M x = b`` for a symmetric positive definite ``M`` (closed form for n <= 2).
+    """Solve ``M x = b`` for a symmetric positive definite ``M`` (closed form for n <= 2: the
+    simulator's :func:`solve2`).
 
     ``L`` is an (n, n) workspace for the Cholesky factor when n > 2.
     """
@@ -212,10 +213,7 @@ def solve_spd(M: np.ndarray, b: np.ndarray, x: np.ndarray, L: np.ndarray) -> Non
     if n == 1:
         x[0] = b[0] / M[0, 0]
     elif n == 2:
-        inv_det = 1.0 / (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0])
-        x0 = (M[1, 1] * b[0] - M[0, 1] * b[1]) * inv_det
-        x[1] = (M[0, 0] * b[1] - M[1, 0] * b[0]) * inv_det
-        x[0] = x0
+        x[0], x[1] = solve2(M[0, 0], M[0, 1], M[1, 1], b[0], b[1])
     else:
         for i in range(n):
             for j in range(i + 1):

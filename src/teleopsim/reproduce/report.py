@@ -170,15 +170,22 @@ def _claims_html(summary: dict[str, Any]) -> str:
     )
 
 
+def _run_cells(r: dict[str, Any]) -> list[str]:
+    """The cells both run tables share: settling, late RMS and late chattering."""
+    return [
+        _num(r["settling_master"], ".3g", "s"),
+        _num(r["settling_slave"], ".3g", "s"),
+        _num(r["late_rms_master"], ".2e"),
+        _num(r["late_rms_slave"], ".2e"),
+        _num(r["chattering_late_slave"], ".3g"),
+    ]
+
+
 def _comparison_html(summary: dict[str, Any]) -> str:
     rows = [
         [
             html.escape(r["controller"]),
-            _num(r["settling_master"], ".3g", "s"),
-            _num(r["settling_slave"], ".3g", "s"),
-            _num(r["late_rms_master"], ".2e"),
-            _num(r["late_rms_slave"], ".2e"),
-            _num(r["chattering_late_slave"], ".3g"),
+            *_run_cells(r),
             _num(r["effort_slave"], ".3g"),
             _num(r["mismatch_late_rms"], ".3f"),
         ]
@@ -211,11 +218,7 @@ def _study_html(study: dict[str, Any], figs: dict[str, Path]) -> str:
                     html.escape(r["scenario"]),
                     html.escape(f"{val}{mark}"),
                     html.escape(r["status"]),
-                    _num(r["settling_master"], ".3g", "s"),
-                    _num(r["settling_slave"], ".3g", "s"),
-                    _num(r["late_rms_master"], ".2e"),
-                    _num(r["late_rms_slave"], ".2e"),
-                    _num(r["chattering_late_slave"], ".3g"),
+                    *_run_cells(r),
                     _num(r.get("c0_final_slave"), ".3g"),
                     _num(r.get("c0_drift_slave"), ".3g"),
                 ]

@@ -65,7 +65,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from teleopsim.channels._kernels import EXPONENTIAL, SINUSOID, delay_eval, delayed_reference2
+from teleopsim.channels._kernels import (
+    EXPONENTIAL,
+    SINUSOID,
+    delay_eval,
+    delay_from_exp,
+    delay_from_phase,
+    delayed_reference2,
+)
 from teleopsim.controllers._kernels import NX, control_law2, project_state
 from teleopsim.models._kernels import solve2, terms2, trig2, trig2_near
 
@@ -176,15 +183,6 @@ def _slot_values(
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _delay_slot(kind: int, p: np.ndarray, e: float, sn: float, cs: float) -> tuple:
-    """``(T, T', T'')`` of an exponential delay from ``e = exp(-p2 t)``, or of a sinusoidal
-    one from ``sn, cs`` of its phase, with the arithmetic of ``delay_eval``."""
-    if kind == EXPONENTIAL:
-        return p[0] - p[1] * e, p[1] * p[2] * e, -p[1] * p[2] * p[2] * e
-    return p[0] + p[1] * sn, p[1] * p[2] * cs, -p[1] * p[2] * p[2] * sn
-
-
-@njit(cache=True, _nrt=False, inline="always")
 def _fill_slot(
     k: int,
     t: float,
@@ -214,14 +212,14 @@ def _fill_slot(
     if delay_kind == EXPONENTIAL:
         e = np.exp(-delay_p[2] * t)
         dly[k, 0] = e
-        T, dT, ddT = _delay_slot(delay_kind, delay_p, e, 0.0, 0.0)
+        T, dT, ddT = delay_from_exp(delay_p, e)
     elif delay_kind == SINUSOID:
         ph = delay_p[2] * t + delay_p[3]
         dsn = np.sin(ph)
         dcs = np.cos(ph)
         dly[k, 0] = dsn
         dly[k, 1] = dcs
-        T, dT, ddT = _delay_slot(delay_kind, delay_p, 0.0, dsn, dcs)
+        T, dT, ddT = delay_from_phase(delay_p, dsn, dcs)
     else:
         T, dT, ddT = delay_eval(delay_kind, delay_p, t)
     slot_T[k, 0] = T
@@ -270,7 +268,7 @@ def _fill_slot_rotated(
     if delay_kind == EXPONENTIAL:
         e = dly[k0, 0] * drot[st, 0]
         dly[k, 0] = e
-        T, dT, ddT = _delay_slot(delay_kind, delay_p, e, 0.0, 0.0)
+        T, dT, ddT = delay_from_exp(delay_p, e)
     elif delay_kind == SINUSOID:
         rc = drot[st, 0]
         rs = drot[st, 1]
@@ -278,7 +276,7 @@ def _fill_slot_rotated(
         dcs = dly[k0, 1] * rc - dly[k0, 0] * rs
         dly[k, 0] = dsn
         dly[k, 1] = dcs
-        T, dT, ddT = _delay_slot(delay_kind, delay_p, 0.0, dsn, dcs)
+        T, dT, ddT = delay_from_phase(delay_p, dsn, dcs)
     else:
         T, dT, ddT = delay_eval(delay_kind, delay_p, t)
     slot_T[k, 0] = T
@@ -511,8 +509,8 @@ def _loop(
 
     ``logs`` and ``history`` are run_kernel's output and history arrays, ``table`` the output
     of :func:`_sine_table`, ``slots`` the time slots (:func:`_fill_slot`) and ``state`` the
-    arms' states ``Y``, stages ``K`` and held controls ``U, Sv, DXC``. Returns what
-    :func:`run_kernel` returns.
+    arms' states ``Y``, stages ``K``, held controls ``U, Sv, DXC``, last node's angles and
+    their sines ``NT`` and node counts ``NC``. Returns what :func:`run_kernel` returns.
     """
     log_t, log_T, log_q, log_dq, log_qr, log_dqr, log_u, log_s, log_xc, log_scale, log_payload = (
         logs
@@ -610,7 +608,6 @@ def _loop(
                     ns += 1
             stime[st] = ts
             sslot[st] = k
-        kb = sslot[S]
         for a in range(2):
             # arm a's rows
             Ya = Y[a]

@@ -75,9 +75,9 @@ def _error_block(
     nj = X.shape[1]
     last_out = -1  # settling: the last row with a joint outside the band
     prev = 0.0
-    mx = iae = itae = sq = 0.0  # whole run
-    mx_l = iae_l = itae_l = sq_l = 0.0  # late window
-    norm_late = 0.0
+    di = dit = dsq = 0.0  # a row's trapezoid terms of iae, itae and the squared norm
+    mx = iae = itae = sq = norm0 = 0.0  # whole run
+    mx_l = iae_l = itae_l = sq_l = norm_l = 0.0  # late window
     for k in range(n):
         acc = 0.0
         outside = False
@@ -90,22 +90,23 @@ def _error_block(
         if outside:
             last_out = k
         if k == 0:
-            mx = cur
+            mx = norm0 = cur
         else:
             dt = t[k] - t[k - 1]
-            iae += 0.5 * (cur + prev) * dt
-            itae += 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
-            sq += 0.5 * (cur * cur + prev * prev) * dt
+            di = 0.5 * (cur + prev) * dt
+            dit = 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
+            dsq = 0.5 * (cur * cur + prev * prev) * dt
+            iae += di
+            itae += dit
+            sq += dsq
             if cur > mx:
                 mx = cur
         if k == k_late:
-            mx_l = cur
-            norm_late = cur
+            mx_l = norm_l = cur
         elif k > k_late:
-            dt = t[k] - t[k - 1]
-            iae_l += 0.5 * (cur + prev) * dt
-            itae_l += 0.5 * (t[k] * cur + t[k - 1] * prev) * dt
-            sq_l += 0.5 * (cur * cur + prev * prev) * dt
+            iae_l += di
+            itae_l += dit
+            sq_l += dsq
             if cur > mx_l:
                 mx_l = cur
         prev = cur
@@ -115,35 +116,34 @@ def _error_block(
         out[o] = t[0]
     else:
         out[o] = t[last_out + 1]
-    for w in range(2):
-        k0 = 0 if w == 0 else k_late
-        base = o + 1 + 4 * w
-        if n - k0 <= 0:
-            for m in range(4):
-                out[base + m] = np.nan
-            continue
-        dur = t[n - 1] - t[k0]
-        if w == 0:
-            first = np.sqrt(sum_sq_row(X, Y, 0))
-            out[base] = np.sqrt(sq / dur) if dur > 0 else first
-            out[base + 1] = mx
-            out[base + 2] = iae
-            out[base + 3] = itae
-        else:
-            out[base] = np.sqrt(sq_l / dur) if dur > 0 else norm_late
-            out[base + 1] = mx_l
-            out[base + 2] = iae_l
-            out[base + 3] = itae_l
+    _window(out, o + 1, t, 0, n, sq, mx, iae, itae, norm0)
+    _window(out, o + 5, t, k_late, n, sq_l, mx_l, iae_l, itae_l, norm_l)
 
 
-@njit(cache=True)
-def sum_sq_row(X: np.ndarray, Y: np.ndarray, k: int) -> float:
-    """``sum_j (X[k, j] - Y[k, j])^2``, summed in joint order."""
-    acc = 0.0
-    for j in range(X.shape[1]):
-        ej = X[k, j] - Y[k, j]
-        acc += ej * ej
-    return acc
+@njit(cache=True, inline="always")
+def _window(
+    out: np.ndarray,
+    base: int,
+    t: np.ndarray,
+    k0: int,
+    n: int,
+    sq: float,
+    mx: float,
+    iae: float,
+    itae: float,
+    norm0: float,
+) -> None:
+    """``rms, max, iae, itae`` of the window of rows ``[k0, n)`` into ``out[base:base + 4]``
+    (NaN for an empty window; the RMS of a single row is its norm ``norm0``)."""
+    if n - k0 <= 0:
+        for m in range(4):
+            out[base + m] = np.nan
+        return
+    dur = t[n - 1] - t[k0]
+    out[base] = np.sqrt(sq / dur) if dur > 0 else norm0
+    out[base + 1] = mx
+    out[base + 2] = iae
+    out[base + 3] = itae
 
 
 @njit(cache=True)

@@ -74,29 +74,18 @@ class _Inputs:
                 d.amplitude * d.frequency * cs,
                 -d.amplitude * d.frequency * d.frequency * sn,
             )
-        return _delay(d, self.t)
+        return _delay_tabulated(d, self.t)
 
 
 def _delay(d, t):
-    """(T, T', T'') of a delay profile, as ``channels._kernels.delay_eval``."""
-    kind = d.kind
-    if kind == "constant":
+    """(T, T', T'') of a delay profile at ``t``, as ``channels._kernels.delay_eval``."""
+    return _Inputs(t, d).delay()
+
+
+def _delay_tabulated(d, t):
+    """(T, T', T'') of a constant or piecewise-linear delay profile."""
+    if d.kind == "constant":
         return d.value, 0.0, 0.0
-    if kind == "exponential":
-        e = math.exp(-d.rate * t)
-        return (
-            d.final - d.amplitude * e,
-            d.amplitude * d.rate * e,
-            -d.amplitude * d.rate * d.rate * e,
-        )
-    if kind == "sinusoid":
-        ph = d.frequency * t + d.phase
-        sn = math.sin(ph)
-        return (
-            d.mean + d.amplitude * sn,
-            d.amplitude * d.frequency * math.cos(ph),
-            -d.amplitude * d.frequency * d.frequency * sn,
-        )
     ts, vs = d.times, d.values
     if t <= ts[0]:
         return vs[0], 0.0, 0.0
