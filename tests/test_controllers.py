@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from teleopsim import ParameterError
+from teleopsim import ParameterError, load_scenario, simulate
 from teleopsim.controllers import (
     ANFTSMC,
     CONTROLLERS,
@@ -16,6 +19,9 @@ from teleopsim.controllers import (
 )
 from teleopsim.controllers import _kernels as ck
 from teleopsim.models import PAPER_ARM
+from teleopsim.sim.scenario import scenario_from_dict
+
+PARAMETERS_MD = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
 
 
 def sig(x, p):
@@ -141,3 +147,52 @@ def test_invalid_gains_are_rejected(factory, field):
     with pytest.raises(ParameterError) as info:
         factory()
     assert info.value.field == field
+
+
+# ----------------------------------------------------------------------------- defaults
+#: The paper's values (Sec. V) and the study's choices (docs/parameters.md).
+DEFAULTS = {
+    "nftsmc": {"alpha": 1.5, "beta": 2.0, "K1": 1.0, "K2": 1.0, "K": 2.0, "c0": 9.5, "c1": 2.2,
+               "c2": 2.8, "boundary_layer": 0.0},
+    "anftsmc": {"alpha": 1.5, "beta": 2.0, "K1": 1.0, "K2": 1.0, "K": 2.0, "a": 0.5,
+                "gamma_0": 20.0, "gamma_1": 0.01, "gamma_2": 0.01, "c0_init": 0.0,
+                "c1_init": 0.0, "c2_init": 0.0, "leakage": 0.0, "dead_zone": 0.0},
+    "smc": {"lam": 5.0, "k": 15.0, "boundary_layer": 0.05},
+    "pd": {"kp": 100.0, "kd": 20.0},
+    "ctc": {"kp": 100.0, "kd": 20.0},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", sorted(DEFAULTS))
+def test_class_defaults_are_the_chosen_values(kind):
+    ctrl = CONTROLLERS[kind]()
+    assert {k: getattr(ctrl, k) for k in DEFAULTS[kind]} == DEFAULTS[kind]
+
+
+def test_parameters_md_table_gives_the_class_defaults():
+    # the table's "default" column is what ANFTSMC() holds
+    rows = dict(re.findall(r"^\| `([^`|]+)` \| ([0-9.]+) \|", PARAMETERS_MD.read_text(), re.M))
+    names = {"K": ("K",), "a": ("a",), "gamma_0": ("gamma_0",),
+             "gamma_1 = gamma_2": ("gamma_1", "gamma_2"),
+             "cj_hat(0)": ("c0_init", "c1_init", "c2_init")}  # fmt: skip
+    assert set(names) <= set(rows)
+    ctrl = ANFTSMC()
+    for row, fields in names.items():
+        assert [getattr(ctrl, f) for f in fields] == [float(rows[row])] * len(fields), row
+    assert NFTSMC().K == float(rows["K"])
+
+
+def test_a_scenario_naming_only_the_kind_gets_the_tuned_gains_and_settles():
+    # a user's own scenario: the paper's setting, controllers given by kind alone
+    data = load_scenario("paper-anftsmc-v1").to_dict()
+    for arm in ("master", "slave"):
+        data[arm]["controller"] = {"kind": "anftsmc"}
+    sc = scenario_from_dict(data)
+    assert sc.master.controller == sc.slave.controller == ANFTSMC()
+    m = simulate(sc).metrics
+    assert m["status"] == "ok"
+    for arm in ("master", "slave"):
+        track = m[arm]["tracking"]
+        # measured: late RMS 8.1e-4 / 2.1e-3 rad, settled at 2.9 / 3.1 s (master / slave)
+        assert track["late"]["rms"] < 5e-3, arm
+        assert track["settling_time"] is not None and track["settling_time"] < 5.0, arm

@@ -14,7 +14,7 @@ import tomli_w
 import teleopsim
 from teleopsim import ParameterError, load_scenario, simulate
 from teleopsim.channels.delays import PiecewiseLinearDelay
-from teleopsim.controllers.laws import ANFTSMC, NFTSMC, PDGravity
+from teleopsim.controllers.laws import ANFTSMC, CONTROLLERS, NFTSMC, PDGravity
 from teleopsim.sim.scenario import (
     Scenario,
     apply_overrides,
@@ -720,3 +720,14 @@ def test_random_true_masses_within_bound():
     rel = res.mass[:, res.t < 0.25] / np.array([4.0, 0.5]) - 1.0  # before the payload
     assert np.all(np.abs(rel) <= bound * (1 + 1e-12))
     assert np.all(rel != 0.0)
+
+
+@pytest.mark.parametrize("kind", ["anftsmc", "nftsmc", "pd", "ctc", "smc"])
+def test_paper_scenarios_take_every_gain_from_the_controller_defaults(kind):
+    # the defaults are written once, in the controller classes: the files name only the kind
+    sid = f"paper-{kind}-v1"
+    raw = tomllib.loads((Path(teleopsim.__file__).parent / "scenarios" / f"{sid}.toml").read_text())
+    sc = load_scenario(sid)
+    for arm in ("master", "slave"):
+        assert raw[arm]["controller"] == {"kind": kind}
+        assert getattr(sc, arm).controller == CONTROLLERS[kind]()

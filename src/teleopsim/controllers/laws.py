@@ -1,9 +1,10 @@
 """Controller parameter objects: NFTSMC and ANFTSMC (the paper's) and baselines.
 
 The equations are in :mod:`teleopsim.controllers._kernels`; these classes validate and pack
-parameters. Defaults are the paper's values (Sec. V) where it gives them; the parameters it
-leaves out (``K``, ``a``, ``gamma_j``, ``cj_init``) default to the values chosen by the study
-documented in ``docs/parameters.md`` and written into the ``paper-*-v1`` scenarios.
+parameters. The class defaults are the only place the defaults are written: the paper's values
+(Sec. V) where it gives them, and for the parameters it leaves out (``K``, ``a``, ``gamma_j``,
+``cj_init``) the values chosen by the study in ``docs/parameters.md``. The ``paper-*-v1``
+scenarios name the controller ``kind`` and take every gain from here.
 """
 
 from __future__ import annotations
@@ -106,13 +107,13 @@ class BoundaryLayerSMC(Controller):
     lam : float
         Surface slope (1/s).
     k : float
-        Switching gain (rad/s^2).
+        Switching gain (rad/s^2); the default 15 is above the nominal disturbance bound.
     boundary_layer : float
         Layer width ``b`` (rad/s); 0 gives the discontinuous ``sign(s)``.
     """
 
     lam: float = 5.0
-    k: float = 20.0
+    k: float = 15.0
     boundary_layer: float = 0.05
 
     kind: ClassVar[str] = "smc"
@@ -143,7 +144,8 @@ class NFTSMC(Controller):
     K1, K2 : float
         Surface gains, > 0 (paper: 1, 1).
     K : float
-        Reaching gain (1/s^2 per unit of ``s``), >= 0; not given by the paper.
+        Reaching gain (1/s^2 per unit of ``s``), >= 0; not given by the paper (default 2,
+        ``docs/parameters.md``).
     c0, c1, c2 : float
         Uncertainty bound coefficients (paper: 9.5, 2.2, 2.8).
     boundary_layer : float
@@ -158,7 +160,7 @@ class NFTSMC(Controller):
     beta: float = 2.0
     K1: float = 1.0
     K2: float = 1.0
-    K: float = 5.0
+    K: float = 2.0
     c0: float = 9.5
     c1: float = 2.2
     c2: float = 2.8
@@ -199,11 +201,11 @@ class ANFTSMC(Controller):
     alpha, beta, K1, K2, K, boundary_layer :
         As in :class:`NFTSMC`.
     a : float
-        Constant added to the estimated bound, >= 0.
+        Constant added to the estimated bound, >= 0 (default 0.5).
     gamma_0, gamma_1, gamma_2 : float
-        Adaptation rates, >= 0.
+        Adaptation rates, >= 0 (defaults 20, 0.01, 0.01: ``docs/parameters.md``).
     c0_init, c1_init, c2_init : float
-        Initial estimates ``cj_hat(0)``, >= 0.
+        Initial estimates ``cj_hat(0)``, >= 0 (default 0: the bound is unknown).
     leakage : float
         Sigma-modification rate ``sigma`` (1/s); 0 (default) is the paper's literal law.
     dead_zone : float
@@ -220,11 +222,11 @@ class ANFTSMC(Controller):
     beta: float = 2.0
     K1: float = 1.0
     K2: float = 1.0
-    K: float = 5.0
+    K: float = 2.0
     a: float = 0.5
-    gamma_0: float = 1.0
-    gamma_1: float = 1.0
-    gamma_2: float = 1.0
+    gamma_0: float = 20.0
+    gamma_1: float = 0.01
+    gamma_2: float = 0.01
     c0_init: float = 0.0
     c1_init: float = 0.0
     c2_init: float = 0.0
