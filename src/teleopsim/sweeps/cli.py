@@ -121,14 +121,29 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
-    """Tune parameters of a scenario."""
+    """Tune parameters of a scenario, or (``--score``) score its own values on the batch."""
+    from teleopsim._errors import ParameterError
     from teleopsim.cli import _parse_sets
     from teleopsim.sim.scenario import load_scenario
-    from teleopsim.sweeps.tune import Objective, parse_params, tune
+    from teleopsim.sweeps.tune import Objective, parse_params, score, tune
 
     sc = load_scenario(args.scenario, _parse_sets(args.set))
-    params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
     obj = Objective(args.objective)
+    batch = {"sweep": args.sweep, "runs": args.runs, "aggregate": args.aggregate}
+    run_on = {"workers": args.workers, "scheduler": args.scheduler, "executor": args.executor}
+    if args.score:
+        if args.params:
+            raise ParameterError("--params", "must not be given with --score", args.params)
+        s = score(sc, obj, **batch, penalty=args.penalty, **run_on)
+        terms = "".join(f", mean {n} {v:.6g}" for n, v in s.terms.items())
+        print(
+            f"score of {sc.id}: objective {s.objective:.6g} ({args.aggregate} over {s.runs} "
+            f"run(s), {s.failed_runs} failed{terms})"
+        )
+        return EXIT_OK
+    if not args.params:
+        raise ParameterError("--params", "must name what to tune (or give --score)", None)
+    params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
     out = Path(args.out) if args.out else Path("runs") / "tune" / sc.id
     if not args.quiet:
         names = ", ".join(f"{p.name} in [{p.low:g}, {p.high:g}]" for p in params)
@@ -140,16 +155,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
             params,
             obj,
             out,
-            sweep=args.sweep,
-            runs=args.runs,
-            aggregate=args.aggregate,
+            **batch,
             penalty=args.penalty,
             maxiter=args.maxiter,
             popsize=args.popsize,
             seed=args.seed,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            executor=args.executor,
+            **run_on,
             stream=None if args.quiet else sys.stdout,
         )
     except KeyboardInterrupt:
@@ -157,10 +168,18 @@ def cmd_tune(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     shown = ", ".join(f"{k} = {v:.6g}" for k, v in res.best.items())
     print(
-        f"best {shown}: objective {res.objective:.6g} (baseline {res.baseline:.6g}); "
-        f"{res.evaluations} candidates, {res.runs} runs in {res.elapsed:.1f} s; wrote "
-        f"{res.out}/best.toml, history.csv, tune.json"
+        f"best {shown}: objective {res.objective:.6g}, baseline {res.baseline:.6g} "
+        f"(the scenario's own values, same batch); {res.evaluations} candidates, {res.runs} "
+        f"runs in {res.elapsed:.1f} s"
     )
+    width = max(len(f"mean {n}") for n in ["objective", *res.best_terms])
+    print(f"  {'':{width}s}  {'baseline':>12s}  {'best':>12s}")
+    print(f"  {'objective':{width}s}  {res.baseline:12.6g}  {res.objective:12.6g}")
+    for n, v in res.best_terms.items():
+        print(f"  {'mean ' + n:{width}s}  {res.baseline_terms[n]:12.6g}  {v:12.6g}")
+    for w in res.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"wrote {res.out}/best.toml, history.csv, tune.json; re-score: {res.rescore}")
     return EXIT_OK
 
 
@@ -234,7 +253,6 @@ def add_subcommands(sub: Any) -> None:
     t.add_argument("scenario", help="built-in scenario id or scenario file")
     t.add_argument(
         "--params",
-        required=True,
         help="comma-separated names: a controller gain (K, gamma_0: see --arm) or a dotted "
         "key; bounds inline as K=0.5:20 or K=0.5:20:log",
     )
@@ -259,6 +277,11 @@ def add_subcommands(sub: Any) -> None:
     t.add_argument("--seed", type=int, default=0, help="seed of the search")
     t.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
     t.add_argument("--out", help="output directory (default runs/tune/<scenario-id>/)")
+    t.add_argument(
+        "--score",
+        action="store_true",
+        help="tune nothing: score the scenario's own values on the batch (re-scores best.toml)",
+    )
     _executor_args(t)
     t.add_argument("--quiet", action="store_true", help="only the result line")
     t.set_defaults(func=cmd_tune)

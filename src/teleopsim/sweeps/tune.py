@@ -14,6 +14,12 @@ is handed to the sweep executors in one go (``vectorized=True``), so a generatio
 parallel on the process pool or a Dask cluster. SciPy is already a core dependency; Optuna's
 samplers would add a dependency for no gain on a handful of bounded parameters. A run that
 fails (diverged, invalid) or whose objective is not finite scores ``penalty``.
+
+Every arm whose parameters move must appear in the objective (a search that sees only the slave
+is free to wreck the master). The scenario's own values are scored on the same batch first, the
+baseline; the best candidate is reported next to it, with a warning when it sits on a bound of
+the search box, and ``best.toml`` records the batch and the :func:`score` command that
+reproduces its objective.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import dataclasses
 import functools
 import json
 import math
+import shlex
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -37,7 +44,7 @@ from teleopsim.sweeps._worker import RunTask, derived_metric_names, run_chunk
 from teleopsim.sweeps.executors import Executor, WorkerLost, make_executor
 from teleopsim.sweeps.spec import BASE_KEY, SweepSpec, _check_axis, _get_path, load_sweep
 
-__all__ = ["Objective", "TuneParam", "TuneResult", "parse_params", "tune"]
+__all__ = ["Objective", "Score", "TuneParam", "TuneResult", "parse_params", "score", "tune"]
 
 _FUNCS: dict[str, Callable[..., float]] = {
     "abs": abs,
@@ -49,6 +56,10 @@ _FUNCS: dict[str, Callable[..., float]] = {
     "max": max,
 }
 _AGGREGATES = ("mean", "median", "max")
+_ARMS = ("master", "slave")
+_PENALTY = 1e3
+#: A best value within this fraction of its searched range from a bound is "on the bound".
+_BOUND_TOL = 0.01
 
 
 def metric_columns() -> list[str]:
@@ -309,6 +320,28 @@ def parse_params(
     return out
 
 
+@dataclass(frozen=True)
+class Score:
+    """A candidate's objective on the whole batch.
+
+    Attributes
+    ----------
+    objective : float
+        The aggregate of the per-run values (``penalty`` for a run that failed).
+    failed_runs : int
+        Runs that failed or whose objective was not finite.
+    runs : int
+        Runs in the batch.
+    terms : dict of str to float
+        Batch mean of every metric the objective names (NaN if no run gave a finite value).
+    """
+
+    objective: float
+    failed_runs: int
+    runs: int
+    terms: dict[str, float]
+
+
 @dataclass
 class TuneResult:
     """Outcome of :func:`tune`.
@@ -320,7 +353,14 @@ class TuneResult:
     objective : float
         Their objective.
     baseline : float
-        The objective of the scenario's own values.
+        The objective of the scenario's own values, on the same batch.
+    best_terms, baseline_terms : dict of str to float
+        Batch means of the objective's metrics for the best values and for the baseline.
+    warnings : list of str
+        One per parameter whose best value sits on a bound of the search (within 1 % of the
+        searched range): the optimum may lie outside.
+    rescore : str
+        The command that re-scores ``best.toml`` on the same batch (also written into it).
     evaluations : int
         Candidates evaluated (each on the whole batch).
     runs : int
@@ -338,6 +378,10 @@ class TuneResult:
     best: dict[str, float]
     objective: float
     baseline: float
+    best_terms: dict[str, float]
+    baseline_terms: dict[str, float]
+    warnings: list[str]
+    rescore: str
     evaluations: int
     runs: int
     history: list[dict[str, Any]]
@@ -346,16 +390,42 @@ class TuneResult:
     elapsed: float
 
 
-def _batch(
-    scenario: Any, sweep: SweepSpec | None, runs: int | None, params: list[TuneParam]
-) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """The batch's base (the scenario with the sweep's overrides) and each run's overrides."""
+@dataclass(frozen=True)
+class _Batch:
+    """The runs every candidate is scored on."""
+
+    base: dict[str, Any]  # the scenario with the sweep's overrides, as a dict
+    runs: list[dict[str, Any]]  # each run's overrides
+    window: float  # payload window (s)
+    sweep: SweepSpec | None
+    draws: int  # draws per cell of the sweep (1 without one)
+
+    def describe(self) -> str:
+        """One line saying what the batch is."""
+        if self.sweep is None:
+            return "one run of this scenario"
+        return (
+            f"sweep {_sweep_ref(self.sweep)} (seed {self.sweep.seed}), {self.draws} draw(s) of "
+            f"its axes other than base, with its overrides: {len(self.runs)} run(s)"
+        )
+
+
+def _sweep_ref(spec: SweepSpec) -> str:
+    """How a command line names the sweep: its file (absolute) or its built-in id."""
+    ref = spec.source or spec.id
+    return str(Path(ref).resolve()) if Path(ref).is_file() else ref
+
+
+def _batch(scenario: Any, sweep: SweepSpec | None, runs: int | None, keys: set[str]) -> _Batch:
+    """The batch around ``scenario``; ``keys`` (the tuned ones) must not be set by the sweep."""
     if sweep is None:
         if runs not in (None, 1):
             raise ParameterError("--runs", "needs --sweep (the draws to repeat)", runs)
-        return scenario.to_dict(), [{}]
+        return _Batch(scenario.to_dict(), [{}], 2.0, None, 1)
     if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
         raise ParameterError("--runs", "must be an integer >= 1", runs)
+    for k in sorted(keys & set(sweep.overrides)):
+        raise ParameterError("--params", f"must not be set by the overrides of {sweep.id}", k)
     try:
         base = scenario.replace(**sweep.overrides).to_dict()
     except ParameterError as err:
@@ -363,19 +433,185 @@ def _batch(
             "--sweep", f"overrides must fit the scenario ({err.field}: {err.requirement})", sweep.id
         ) from None
     axes = tuple(a for a in sweep.axes if a.key != BASE_KEY)
+    draws = runs if runs is not None else sweep.runs
     spec = dataclasses.replace(
-        sweep,
-        axes=axes,
-        bases={"scenario": base},
-        base="scenario",
-        runs=runs if runs is not None else sweep.runs,
+        sweep, axes=axes, bases={"scenario": base}, base="scenario", runs=draws
     )
-    keys = {k for p in params for k in p.keys}
     for a in axes:
         if a.key in keys:
             raise ParameterError("--params", f"must not be an axis of the sweep ({a.where})", a.key)
         _check_axis(spec, a)
-    return base, [r.overrides for r in spec.all_runs()]
+    return _Batch(base, [r.overrides for r in spec.all_runs()], sweep.payload_window, sweep, draws)
+
+
+def _check_settings(aggregate: str, penalty: float) -> None:
+    if aggregate not in _AGGREGATES:
+        raise ParameterError("--aggregate", "must be one of " + ", ".join(_AGGREGATES), aggregate)
+    if isinstance(penalty, bool) or not (
+        isinstance(penalty, (int, float)) and math.isfinite(penalty)
+    ):
+        raise ParameterError("--penalty", "must be a finite number", penalty)
+
+
+def _arms_moved(key: str) -> tuple[str, ...]:
+    """The arms a scenario key moves: its own, or both for a key outside the arms."""
+    head = key.split(".", 1)[0]
+    return (head,) if head in _ARMS else _ARMS
+
+
+def _check_covers_arms(obj: Objective, params: Sequence[TuneParam]) -> None:
+    """Refuse an objective blind to an arm whose parameters move."""
+    for arm in _ARMS:
+        moved = [k for p in params for k in p.keys if arm in _arms_moved(k)]
+        if moved and not any(n.startswith(f"{arm}.") for n in obj.names):
+            raise ParameterError(
+                "--objective",
+                f"must score every arm whose parameters move: {moved[0]} moves the {arm}, so "
+                f"add a {arm} metric (e.g. {arm}.late_rms) or tune one arm only (--arm)",
+                obj.text,
+            )
+
+
+def _evaluate(
+    ex: Executor,
+    batch: _Batch,
+    candidates: Sequence[Mapping[str, float]],
+    obj: Objective,
+    aggregate: str,
+    penalty: float,
+) -> list[Score]:
+    """Score each candidate (scenario keys to values) on every run of the batch, in one go."""
+    from teleopsim.sweeps.runner import DEFAULT_CHUNK
+
+    n = len(batch.runs)
+    tasks = [
+        RunTask(c * n + r, batch.base, {**ov, **cand}, batch.window)
+        for c, cand in enumerate(candidates)
+        for r, ov in enumerate(batch.runs)
+    ]
+    size = max(DEFAULT_CHUNK, 2 * ex.threads_per_task)
+    fn = functools.partial(run_chunk, threads=ex.threads_per_task)
+    chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+    recs: dict[int, dict[str, Any]] = {}
+    for chunk, result in ex.map_unordered(fn, chunks):
+        if isinstance(result, (WorkerLost, BaseException)):
+            for t in chunk:
+                recs[t.index] = {"status": "error", "message": str(result)}
+        else:
+            for rec, _ in result:
+                recs[int(rec["run"])] = rec
+    scores = []
+    for c in range(len(candidates)):
+        per_run, failed = [], 0
+        terms: dict[str, list[float]] = {name: [] for name in obj.names}
+        for r in range(n):
+            rec = recs[c * n + r]
+            m = rec.get("metrics") or {}
+            v = obj(m) if rec.get("status") == "ok" else math.nan
+            if not math.isfinite(v):
+                failed += 1
+                v = float(penalty)
+            per_run.append(v)
+            for name in obj.names:
+                terms[name].append(float(m.get(name, math.nan)))
+        arr = np.asarray(per_run)
+        agg = float(
+            np.mean(arr)
+            if aggregate == "mean"
+            else np.median(arr)
+            if aggregate == "median"
+            else np.max(arr)
+        )
+        means = {
+            name: float(np.nanmean(t)) if np.any(np.isfinite(t)) else math.nan
+            for name, t in ((name, np.asarray(v)) for name, v in terms.items())
+        }
+        scores.append(Score(agg, failed, n, means))
+    return scores
+
+
+def _rescore_command(
+    path: Path, obj: Objective, batch: _Batch, aggregate: str, penalty: float
+) -> str:
+    """The ``teleopsim tune --score`` command that re-scores ``path`` on ``batch``."""
+    args = ["teleopsim", "tune", str(path), "--score", "--objective", _one_line(obj.text)]
+    if batch.sweep is not None:
+        args += ["--sweep", _sweep_ref(batch.sweep), "--runs", str(batch.draws)]
+    if aggregate != "mean":
+        args += ["--aggregate", aggregate]
+    if penalty != _PENALTY:
+        args += ["--penalty", repr(float(penalty))]
+    return shlex.join(args)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _bound_warnings(params: Sequence[TuneParam], best: Mapping[str, float]) -> list[str]:
+    """A warning for each best value within ``_BOUND_TOL`` of the searched range of a bound.
+
+    The baseline may lie outside the bounds and win: that counts as on (beyond) the bound.
+    """
+    out = []
+    for p in params:
+        lo, hi = p.bounds
+        v = best[p.name]
+        u = v if not p.log else math.log10(v) if v > 0 else -math.inf
+        tol = _BOUND_TOL * (hi - lo)
+        side = "lower" if u - lo <= tol else "upper" if hi - u <= tol else None
+        if side is not None:
+            out.append(
+                f"{p.name} = {v:.6g} sits on or beyond the {side} bound of "
+                f"[{p.low:g}, {p.high:g}]: the optimum may lie beyond it; widen --bounds"
+            )
+    return out
+
+
+def score(
+    scenario: Any,
+    objective: Objective | str,
+    *,
+    sweep: SweepSpec | str | Path | None = None,
+    runs: int | None = None,
+    aggregate: str = "mean",
+    penalty: float = _PENALTY,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    executor: str | Executor = "auto",
+) -> Score:
+    """Score the scenario's own values on a batch, exactly as :func:`tune` scores a candidate.
+
+    ``teleopsim tune SCENARIO --score`` calls this; the command written into ``best.toml``
+    re-scores the tuned scenario on its tuning batch and gives its tuned objective.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to score.
+    objective, sweep, runs, aggregate, penalty, workers, scheduler, executor
+        As for :func:`tune`.
+
+    Returns
+    -------
+    Score
+
+    Raises
+    ------
+    ParameterError
+        For invalid settings, before anything runs.
+    """
+    obj = objective if isinstance(objective, Objective) else Objective(objective)
+    _check_settings(aggregate, penalty)
+    spec = load_sweep(sweep) if isinstance(sweep, (str, Path)) else sweep
+    batch = _batch(scenario, spec, runs, set())
+    own = not isinstance(executor, Executor)
+    ex = executor if isinstance(executor, Executor) else make_executor(workers, scheduler, executor)
+    try:
+        return _evaluate(ex, batch, [{}], obj, aggregate, penalty)[0]
+    finally:
+        if own:
+            ex.close()
 
 
 def tune(
@@ -387,7 +623,7 @@ def tune(
     sweep: SweepSpec | str | Path | None = None,
     runs: int | None = None,
     aggregate: str = "mean",
-    penalty: float = 1e3,
+    penalty: float = _PENALTY,
     maxiter: int = 20,
     popsize: int = 8,
     tol: float = 0.01,
@@ -406,10 +642,12 @@ def tune(
     params : list of TuneParam
         What to tune (:func:`parse_params`).
     objective : Objective or str
-        Per-run expression over metrics, aggregated over the batch.
+        Per-run expression over metrics, aggregated over the batch. It must name a metric of
+        every arm whose parameters move (a key outside ``master.``/``slave.`` moves both).
     out : str or Path
-        Output directory: ``best.toml`` (a full scenario, ``teleopsim run best.toml``),
-        ``history.csv`` (every candidate) and ``tune.json`` (settings and outcome).
+        Output directory: ``best.toml`` (a full scenario, ``teleopsim run best.toml``; its
+        header records the batch and the command that re-scores it), ``history.csv`` (every
+        candidate) and ``tune.json`` (settings and outcome).
     sweep : SweepSpec, str or Path, optional
         A sweep whose axes (other than ``base``) define the batch around ``scenario``.
     runs : int, optional
@@ -439,16 +677,13 @@ def tune(
 
     t0 = time.perf_counter()
     obj = objective if isinstance(objective, Objective) else Objective(objective)
-    if aggregate not in _AGGREGATES:
-        raise ParameterError("--aggregate", "must be one of " + ", ".join(_AGGREGATES), aggregate)
+    _check_settings(aggregate, penalty)
     for name, v, lo in (("--maxiter", maxiter, 0), ("--popsize", popsize, 1)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise ParameterError(name, f"must be an integer >= {lo}", v)
-    if not (isinstance(penalty, (int, float)) and math.isfinite(penalty)):
-        raise ParameterError("--penalty", "must be a finite number", penalty)
+    _check_covers_arms(obj, params)
     spec = load_sweep(sweep) if isinstance(sweep, (str, Path)) else sweep
-    base, batch = _batch(scenario, spec, runs, params)
-    window = spec.payload_window if spec is not None else 2.0
+    batch = _batch(scenario, spec, runs, {k for p in params for k in p.keys})
     # every bound must give a valid scenario (checked on the first batch run)
     from teleopsim.sim.scenario import apply_overrides, scenario_from_dict
 
@@ -456,7 +691,7 @@ def tune(
         for bound in (p.low, p.high):
             try:
                 scenario_from_dict(
-                    apply_overrides(base, {**batch[0], **dict.fromkeys(p.keys, bound)})
+                    apply_overrides(batch.base, {**batch.runs[0], **dict.fromkeys(p.keys, bound)})
                 )
             except ParameterError as err:
                 raise ParameterError(
@@ -469,91 +704,54 @@ def tune(
     own = not isinstance(executor, Executor)
     ex = executor if isinstance(executor, Executor) else make_executor(workers, scheduler, executor)
     history: list[dict[str, Any]] = []
+    tried: list[dict[str, float]] = []  # each history row's scenario values, by key
     state = {"generation": -1, "runs": 0}
-    from teleopsim.sweeps.runner import DEFAULT_CHUNK
 
-    size = max(DEFAULT_CHUNK, 2 * ex.threads_per_task)
-    fn = functools.partial(run_chunk, threads=ex.threads_per_task)
-
-    def evaluate(values: list[dict[str, float]], kind: str) -> list[float]:
-        """Objective of each candidate (parameter values by name), on the whole batch."""
-        tasks = []
-        for c, vals in enumerate(values):
-            cand = {k: vals[p.name] for p in params for k in p.keys}
-            for r, ov in enumerate(batch):
-                tasks.append(RunTask(c * len(batch) + r, base, {**ov, **cand}, window))
-        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
-        recs: dict[int, dict[str, Any]] = {}
-        for chunk, result in ex.map_unordered(fn, chunks):
-            if isinstance(result, (WorkerLost, BaseException)):
-                for t in chunk:
-                    recs[t.index] = {"status": "error", "message": str(result)}
-            else:
-                for rec, _ in result:
-                    recs[int(rec["run"])] = rec
-        state["runs"] += len(tasks)
-        scores = []
-        for c, vals in enumerate(values):
-            per_run, failed = [], 0
-            terms: dict[str, list[float]] = {n: [] for n in obj.names}
-            for r in range(len(batch)):
-                rec = recs[c * len(batch) + r]
-                m = rec.get("metrics") or {}
-                v = obj(m) if rec.get("status") == "ok" else math.nan
-                if not math.isfinite(v):
-                    failed += 1
-                    v = float(penalty)
-                per_run.append(v)
-                for n in obj.names:
-                    terms[n].append(float(m.get(n, math.nan)))
-            arr = np.asarray(per_run)
-            score = float(
-                np.mean(arr)
-                if aggregate == "mean"
-                else np.median(arr)
-                if aggregate == "median"
-                else np.max(arr)
+    def evaluate(cands: list[dict[str, float]], kind: str) -> list[float]:
+        """Objective of each candidate (scenario keys to values), on the whole batch."""
+        scores = _evaluate(ex, batch, cands, obj, aggregate, penalty)
+        state["runs"] += len(cands) * len(batch.runs)
+        tried.extend(cands)
+        for cand, sc in zip(cands, scores, strict=True):
+            history.append(
+                {
+                    "evaluation": len(history),
+                    "generation": state["generation"],
+                    "kind": kind,
+                    **{p.name: cand[p.keys[0]] for p in params},
+                    "objective": sc.objective,
+                    "failed_runs": sc.failed_runs,
+                    "runs": sc.runs,
+                    **{f"mean {n}": v for n, v in sc.terms.items()},
+                }
             )
-            scores.append(score)
-            row: dict[str, Any] = {
-                "evaluation": len(history),
-                "generation": state["generation"],
-                "kind": kind,
-                **{p.name: vals[p.name] for p in params},
-                "objective": score,
-                "failed_runs": failed,
-                "runs": len(batch),
-            }
-            for n in obj.names:
-                term = np.asarray(terms[n])
-                finite = bool(np.any(np.isfinite(term)))
-                row[f"mean {n}"] = float(np.nanmean(term)) if finite else math.nan
-            history.append(row)
-        return scores
+        return [sc.objective for sc in scores]
 
     def vectorized(x: np.ndarray) -> np.ndarray:
         state["generation"] += 1
         cols = np.atleast_2d(x.T if x.ndim == 2 else x[:, None].T)  # (S, D)
-        values = [
-            {p.name: p.value(float(u)) for p, u in zip(params, row, strict=True)} for row in cols
+        cands = [
+            {k: p.value(float(u)) for p, u in zip(params, row, strict=True) for k in p.keys}
+            for row in cols
         ]
-        scores = evaluate(values, "search")
+        scores = evaluate(cands, "search")
         best = min(history, key=lambda r: r["objective"])
         if stream is not None:
             shown = ", ".join(f"{p.name} = {best[p.name]:.4g}" for p in params)
             stream.write(
-                f"  generation {state['generation']}: {len(values)} candidates x {len(batch)} "
-                f"runs, best {best['objective']:.6g} ({shown}), "
+                f"  generation {state['generation']}: {len(cands)} candidates x "
+                f"{len(batch.runs)} runs, best {best['objective']:.6g} ({shown}), "
                 f"{time.perf_counter() - t0:.1f} s\n"
             )
             stream.flush()
         _write_history(outdir / "history.csv", history)
         return np.asarray(scores)
 
-    base_vals = {p.name: float(_get_path(base, p.keys[0])) for p in params}
+    # the baseline: the scenario's own value of every tuned key
+    own_vals = {k: float(_get_path(batch.base, k)) for p in params for k in p.keys}
     result_msg = ""
     try:
-        baseline = evaluate([base_vals], "baseline")[0]
+        baseline = evaluate([own_vals], "baseline")[0]
         if stream is not None:
             stream.write(f"  baseline ({scenario.id}): objective {baseline:.6g}\n")
         res = differential_evolution(
@@ -566,7 +764,7 @@ def tune(
             polish=False,
             vectorized=True,
             updating="deferred",
-            x0=np.array([p.coord(base_vals[p.name]) for p in params]),
+            x0=np.array([p.coord(own_vals[p.keys[0]]) for p in params]),
         )
         result_msg = str(res.message)
     except KeyboardInterrupt:
@@ -578,31 +776,46 @@ def tune(
             ex.close()
         if history:
             _write_history(outdir / "history.csv", history)
+    base_row = history[0]
     best_row = min(history, key=lambda r: r["objective"])
     best = {p.name: float(best_row[p.name]) for p in params}
-    overrides = {k: best[p.name] for p in params for k in p.keys}
+    terms = {n: (float(base_row[f"mean {n}"]), float(best_row[f"mean {n}"])) for n in obj.names}
+    warnings = _bound_warnings(params, best)
+    path = outdir / "best.toml"
+    rescore = _rescore_command(path, obj, batch, aggregate, penalty)
     tuned = scenario.replace(
-        **overrides,
+        **tried[best_row["evaluation"]],
         id=f"{scenario.id}-tuned",
         description=(
             f"{scenario.id} with {', '.join(f'{k} = {v:.6g}' for k, v in best.items())} "
-            f"tuned for {aggregate} of {obj.text} (teleopsim tune)"
+            f"tuned for {aggregate} of {_one_line(obj.text)} (teleopsim tune)"
         ),
     )
-    header = (
-        f"# Tuned by teleopsim tune from {scenario.id}: minimise the {aggregate} over "
-        f"{len(batch)} run(s) of\n#   {obj.text}\n# best {best_row['objective']:.6g} "
-        f"(baseline {history[0]['objective']:.6g}); {len(history)} candidates, see history.csv\n"
-    )
-    (outdir / "best.toml").write_text(header + tuned.to_toml())
+    header = [
+        f"Tuned by teleopsim tune from {scenario.id}: minimise the {aggregate} over "
+        f"{len(batch.runs)} run(s) of",
+        f"  {_one_line(obj.text)}",
+        f"batch: {batch.describe()}",
+        f"best {best_row['objective']:.6g} (baseline {base_row['objective']:.6g}: "
+        f"{scenario.id}'s own values on the same batch); {len(history)} candidates, "
+        "see history.csv",
+        *(f"warning: {w}" for w in warnings),
+        f"re-score: {rescore}",
+    ]
+    path.write_text("".join(f"# {line}\n" for line in header) + tuned.to_toml())
     summary = {
         "scenario": scenario.id,
         "params": [dataclasses.asdict(p) for p in params],
         "objective": obj.text,
         "aggregate": aggregate,
         "penalty": penalty,
-        "batch_runs": len(batch),
+        "batch_runs": len(batch.runs),
         "sweep": spec.id if spec is not None else None,
+        "batch": {
+            "sweep": _sweep_ref(spec) if spec is not None else None,
+            "seed": spec.seed if spec is not None else None,
+            "draws": batch.draws,
+        },
         "optimizer": {
             "method": "scipy.optimize.differential_evolution",
             "maxiter": maxiter,
@@ -614,8 +827,11 @@ def tune(
         },
         "best": best,
         "best_objective": best_row["objective"],
-        "baseline": dict(base_vals),
-        "baseline_objective": history[0]["objective"],
+        "baseline": {p.name: own_vals[p.keys[0]] for p in params},
+        "baseline_objective": base_row["objective"],
+        "terms": {n: {"baseline": b, "best": t} for n, (b, t) in terms.items()},
+        "warnings": warnings,
+        "rescore": rescore,
         "evaluations": len(history),
         "runs": state["runs"],
         "elapsed": time.perf_counter() - t0,
@@ -626,7 +842,11 @@ def tune(
     return TuneResult(
         best=best,
         objective=float(best_row["objective"]),
-        baseline=float(history[0]["objective"]),
+        baseline=float(base_row["objective"]),
+        best_terms={n: t for n, (_, t) in terms.items()},
+        baseline_terms={n: b for n, (b, _) in terms.items()},
+        warnings=warnings,
+        rescore=rescore,
         evaluations=len(history),
         runs=state["runs"],
         history=history,
