@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -50,9 +52,10 @@ def reference_law(ctrl, xc, q, dq, e1, e2, ddqr):
     w = np.sum((s * sw * np.abs(e2) ** (a - 1))[active])  # (26)
     gam = np.array([ctrl.gamma_0, ctrl.gamma_1, ctrl.gamma_2])
     dxc = gam * (w * phi - ctrl.leakage * xc)
-    if np.isfinite(ctrl.c_max):
-        dxc[(xc >= ctrl.c_max) & (dxc > 0)] = 0.0
-        dxc[(xc <= 0) & (dxc < 0)] = 0.0
+    cmax = np.asarray(ctrl.c_max_each)
+    on = np.isfinite(cmax)
+    dxc[on & (xc >= cmax) & (dxc > 0)] = 0.0
+    dxc[on & (xc <= 0) & (dxc < 0)] = 0.0
     return u_eq + M0 @ (ctrl.K * s + rho * sw), s, dxc
 
 
@@ -65,6 +68,7 @@ CASES = [
     NFTSMC(K=1.0, boundary_layer=0.05, alpha=1.3, beta=2.5, K1=0.7, K2=1.4),
     ANFTSMC(K=2.0, a=0.5, gamma_0=3.0, gamma_1=0.2, gamma_2=0.1),
     ANFTSMC(K=2.0, leakage=0.3, dead_zone=0.05, c_max=5.0, boundary_layer=0.2, c0_init=5.0),
+    ANFTSMC(K=2.0, gamma_1=0.5, gamma_2=0.5, c_max=(4.0, 0.3, math.inf), c0_init=4.0, c1_init=0.3),
 ]
 
 
@@ -133,6 +137,10 @@ def test_equivalent_control_makes_s_stationary():
         (lambda: ANFTSMC(gamma_1=-1.0), "gamma_1"),
         (lambda: ANFTSMC(c0_init=float("nan")), "c0_init"),
         (lambda: ANFTSMC(c_max=1.0, c0_init=2.0), "c0_init"),
+        (lambda: ANFTSMC(c_max=(20.0, 1.0, 1.0), c1_init=2.0), "c1_init"),
+        (lambda: ANFTSMC(c_max=(20.0, 5.0)), "c_max"),
+        (lambda: ANFTSMC(c_max=(20.0, -5.0, 5.0)), "c_max[1]"),
+        (lambda: ANFTSMC(c_max="20"), "c_max"),
         (lambda: PDGravity(kd=0.0), "kd"),
         (lambda: BoundaryLayerSMC(boundary_layer=-0.1), "boundary_layer"),
     ],

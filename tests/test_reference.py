@@ -42,7 +42,7 @@ def test_full_paper_run_agrees_with_reference(sid):
         (
             "paper-anftsmc-v1",
             {
-                "slave.controller.c_max": 5.0,
+                "slave.controller.c_max": [5.0, 0.02, 0.01],
                 "slave.controller.leakage": 0.1,
                 "slave.controller.dead_zone": 0.01,
                 "slave.controller.boundary_layer": 0.05,

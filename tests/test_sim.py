@@ -67,6 +67,25 @@ def test_leakage_and_projection_bound_the_estimates():
     assert np.any(np.diff(res2.chat[1, :, 0]) < 0)  # leakage lets the estimate come back down
 
 
+def test_projection_bounds_each_estimate_by_its_own_limit():
+    # c_max takes one bound per estimate (c0_max, c1_max, c2_max). In the paper's scenario the
+    # slave's estimates peak at about (20+, 0.43, 2.3) under a common bound of 20, so bounds
+    # (20, 0.2, 1) bind on all three where (20, 20, 20) binds on c0_hat alone
+    runs = {
+        key: simulate(load_scenario("paper-anftsmc-v1", {"slave.controller.c_max": cmax}))
+        for key, cmax in (("each", [20.0, 0.2, 1.0]), ("list", [20.0] * 3), ("scalar", 20.0))
+    }
+    assert all(r.ok for r in runs.values())
+    # one number is the same bound on all three, bit for bit
+    np.testing.assert_array_equal(runs["list"].q, runs["scalar"].q)
+    np.testing.assert_array_equal(runs["list"].chat, runs["scalar"].chat)
+    each, free = runs["each"].chat[1], runs["list"].chat[1]
+    assert free[:, 1].max() > 0.3 and free[:, 2].max() > 2.0  # not bound by 20 ...
+    assert each.max(axis=0) == pytest.approx([20.0, 0.2, 1.0])  # ... each stops at its own
+    moved = np.abs(runs["each"].q[1] - runs["list"].q[1]).max()
+    assert moved > 1e-3, moved  # the bounds change the slave's motion (measured 1.6e-2 rad)
+
+
 def test_anftsmc_with_frozen_estimates_is_nftsmc():
     # gamma = 0, a = 0 and c_hat(0) = (c0, c1, c2) turn (16) into (9): identical runs
     ov = {"simulation.t_end": 3.0}

@@ -11,7 +11,8 @@ Parameter vectors (``NP`` floats, unused entries ignored):
 =========  ========================================================================
 PD         ``[kp, kd]``; ``u = G0 + kp e1 + kd e2``; logs ``s = e2 + (kp/kd) e1``
 NFTSMC     ``[alpha, beta, K1, K2, K, c0, c1, c2, b]``                       (6)-(9)
-ANFTSMC    ``[alpha, beta, K1, K2, K, a, g0, g1, g2, sigma, dz, cmax, b]``   (6), (7), (16), (26)
+ANFTSMC    ``[alpha, beta, K1, K2, K, a, g0, g1, g2, sigma, dz, c0max, b, c1max, c2max]``
+           (6), (7), (16), (26)
 CTC        ``[kp, kd]``; ``u = M0 (q_r'' + kp e1 + kd e2) + C0 q' + G0``
 SMC        ``[lam, k, b]``; ``s = e2 + lam e1``,
            ``u = M0 (q_r'' + lam e2 + k sat(s / b)) + C0 q' + G0``
@@ -37,6 +38,7 @@ SMC = 4
 
 NP = 16  # length of every controller parameter vector
 NX = 3  # length of every controller state vector (ANFTSMC: c0_hat, c1_hat, c2_hat)
+CMAX_INDEX = (11, 13, 14)  # where ANFTSMC's projection bounds c0_max, c1_max, c2_max sit in p
 
 
 # The switching functions below are written without branches on the sign of their argument:
@@ -206,17 +208,16 @@ def control_law2(
         return u1, u2, s1, s2, 0.0, 0.0, 0.0
     w = w1 + w2
     sigma = p[9]
-    cmax = p[11]
     dx0 = p[6] * (w - sigma * x0)
     dx1 = p[7] * (w * nq - sigma * x1)
     dx2 = p[8] * (w * ndq2 - sigma * x2)
-    if cmax < np.inf:  # projection onto [0, cmax]: stop at the bounds
-        if (x0 >= cmax and dx0 > 0.0) or (x0 <= 0.0 and dx0 < 0.0):
-            dx0 = 0.0
-        if (x1 >= cmax and dx1 > 0.0) or (x1 <= 0.0 and dx1 < 0.0):
-            dx1 = 0.0
-        if (x2 >= cmax and dx2 > 0.0) or (x2 <= 0.0 and dx2 < 0.0):
-            dx2 = 0.0
+    # projection of each estimate onto [0, cj_max]: stop at the bounds
+    if p[11] < np.inf and ((x0 >= p[11] and dx0 > 0.0) or (x0 <= 0.0 and dx0 < 0.0)):
+        dx0 = 0.0
+    if p[13] < np.inf and ((x1 >= p[13] and dx1 > 0.0) or (x1 <= 0.0 and dx1 < 0.0)):
+        dx1 = 0.0
+    if p[14] < np.inf and ((x2 >= p[14] and dx2 > 0.0) or (x2 <= 0.0 and dx2 < 0.0)):
+        dx2 = 0.0
     return u1, u2, s1, s2, dx0, dx1, dx2
 
 
@@ -247,11 +248,11 @@ def control_law(
 
 @njit(cache=True, _nrt=False)
 def project_state(kind: int, p: np.ndarray, xc: np.ndarray) -> None:
-    """Clip the adaptive estimates into ``[0, cmax]`` when projection is on."""
+    """Clip each adaptive estimate into ``[0, cj_max]`` where its projection is on."""
     if kind == ANFTSMC:
-        cmax = p[11]
-        if cmax < np.inf:
-            for k in range(3):
+        for k in range(3):
+            cmax = p[CMAX_INDEX[k]]
+            if cmax < np.inf:
                 if xc[k] > cmax:
                     xc[k] = cmax
                 elif xc[k] < 0.0:

@@ -9,6 +9,7 @@ documented in ``docs/parameters.md`` and written into the ``paper-*-v1`` scenari
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -208,8 +209,10 @@ class ANFTSMC(Controller):
         Sigma-modification rate ``sigma`` (1/s); 0 (default) is the paper's literal law.
     dead_zone : float
         Joint ``k`` adapts only while ``|s_k| > dead_zone``; 0 (default) is off.
-    c_max : float
-        Projection: estimates kept within ``[0, c_max]``; ``inf`` (default) is off.
+    c_max : float or sequence of 3 floats
+        Projection: each estimate ``cj_hat`` kept within ``[0, cj_max]``; one number bounds
+        all three, three numbers ``(c0_max, c1_max, c2_max)`` bound each its own; ``inf``
+        (default) is off for that estimate.
 
     References
     ----------
@@ -230,7 +233,7 @@ class ANFTSMC(Controller):
     c2_init: float = 0.0
     leakage: float = 0.0
     dead_zone: float = 0.0
-    c_max: float = math.inf
+    c_max: float | tuple[float, float, float] = math.inf
     boundary_layer: float = 0.0
 
     kind: ClassVar[str] = "anftsmc"
@@ -241,12 +244,33 @@ class ANFTSMC(Controller):
         _check_surface(self)
         for name in ("a", "gamma_0", "gamma_1", "gamma_2", "leakage", "dead_zone"):
             _set(self, name, check_nonnegative(name, getattr(self, name)))
-        _set(self, "c_max", check_positive("c_max", self.c_max, allow_inf=True))
-        for name in ("c0_init", "c1_init", "c2_init"):
+        if isinstance(self.c_max, (int, float)) and not isinstance(self.c_max, bool):
+            _set(self, "c_max", check_positive("c_max", self.c_max, allow_inf=True))
+        else:
+            if isinstance(self.c_max, (str, bytes)) or not isinstance(self.c_max, Sequence):
+                raise ParameterError("c_max", "must be a number or a list of 3 numbers", self.c_max)
+            if len(self.c_max) != 3:
+                raise ParameterError(
+                    "c_max", "must have 3 entries (c0_max, c1_max, c2_max)", self.c_max
+                )
+            each = tuple(
+                check_positive(f"c_max[{j}]", v, allow_inf=True) for j, v in enumerate(self.c_max)
+            )
+            _set(self, "c_max", each)
+        for j, bound in enumerate(self.c_max_each):
+            name = f"c{j}_init"
             v = check_nonnegative(name, getattr(self, name))
-            if v > self.c_max:
-                raise ParameterError(name, f"must be <= c_max = {self.c_max:g}", v)
+            if v > bound:
+                where = "c_max" if isinstance(self.c_max, float) else f"c_max[{j}]"
+                raise ParameterError(name, f"must be <= {where} = {bound:g}", v)
             _set(self, name, v)
+
+    @property
+    def c_max_each(self) -> tuple[float, float, float]:
+        """The projection bounds ``(c0_max, c1_max, c2_max)``, one per estimate."""
+        if isinstance(self.c_max, tuple):
+            return self.c_max
+        return (self.c_max, self.c_max, self.c_max)
 
     def _param_list(self) -> list[float]:
         return [
@@ -261,8 +285,10 @@ class ANFTSMC(Controller):
             self.gamma_2,
             self.leakage,
             self.dead_zone,
-            self.c_max,
+            self.c_max_each[0],
             self.boundary_layer,
+            self.c_max_each[1],
+            self.c_max_each[2],
         ]
 
     def initial_state(self) -> FloatArray:

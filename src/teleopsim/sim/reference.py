@@ -221,13 +221,14 @@ def _control(ctrl, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0):
     phi = (1.0, nq, ndq2)
     dxc = [g[0] * (w - sig * xc[0]), g[1] * (w * nq - sig * xc[1]), g[2] * (w * ndq2 - sig * xc[2])]
     del phi  # the regressor is spelled out above, as in (26)
-    if ctrl.c_max < math.inf:
-        dxc = [
-            0.0
-            if (xc[k] >= ctrl.c_max and dxc[k] > 0.0) or (xc[k] <= 0.0 and dxc[k] < 0.0)
-            else dxc[k]
-            for k in range(3)
-        ]
+    cmax = ctrl.c_max_each
+    dxc = [
+        0.0
+        if cmax[k] < math.inf
+        and ((xc[k] >= cmax[k] and dxc[k] > 0.0) or (xc[k] <= 0.0 and dxc[k] < 0.0))
+        else dxc[k]
+        for k in range(3)
+    ]
     return u, s, dxc
 
 
@@ -397,9 +398,10 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
 
     def project(a, y):
         c = ctrls[a]
-        if c.kind == "anftsmc" and c.c_max < math.inf:
-            for k in range(3):
-                y[2 * n + k] = min(max(y[2 * n + k], 0.0), c.c_max)
+        if c.kind == "anftsmc":
+            for k, cmax in enumerate(c.c_max_each):
+                if cmax < math.inf:
+                    y[2 * n + k] = min(max(y[2 * n + k], 0.0), cmax)
 
     def log(a, y, ref):
         for key, val in (
