@@ -192,3 +192,96 @@ def test_desired_reference_mode_delays_the_trajectory():
     tau = res.t[after] - res.delay[after]
     np.testing.assert_allclose(res.qr[1][after], np.cos(tau)[:, None] * np.ones(2), atol=1e-14)
     np.testing.assert_allclose(res.qr[1][~after], 1.0)  # q_md(0) = cos 0, held
+
+
+# --- the slave's reference against the master's exact motion under the held control ---------
+
+
+def _paper_arm_accel(q, dq, u, t, m1=4.0, m2=0.5, l1=0.5, l2=0.5, g=9.81):
+    """The paper's two-link arm with the scenario's true masses m (1 + 0.1 sin t) and the
+    disturbance sin t, written out from docs/model.md section 2 (independent of the kernels)."""
+    d = 1.0 + 0.1 * np.sin(t)
+    m1, m2 = m1 * d, m2 * d
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    m12 = m2 * l2**2 + m2 * l1 * l2 * c2
+    M = np.array([[(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2, m12], [m12, m2 * l2**2]])
+    hh = m2 * l1 * l2 * s2
+    Cdq = np.array([-hh * dq[1] * (2 * dq[0] + dq[1]), hh * dq[0] ** 2])
+    G = np.array(
+        [
+            (m1 + m2) * g * l1 * np.cos(q[0]) + m2 * g * l2 * np.cos(q[0] + q[1]),
+            m2 * g * l2 * np.cos(q[0] + q[1]),
+        ]
+    )
+    return np.linalg.solve(M, u + np.sin(t) - Cdq - G)
+
+
+def _run_with_history(sid: str, overrides: dict):
+    """Run the compiled loop and return its buffers (logs and the channel's history)."""
+    from teleopsim.sim import _kernel
+    from teleopsim.sim.simulate import _buffers, pack
+
+    args = pack(load_scenario(sid, overrides))
+    bufs = _buffers(args)
+    status, _n_logged, _t_fail, _arm = _kernel.run_kernel(**args, **bufs)
+    assert status == _kernel.OK
+    return args, bufs
+
+
+def test_delayed_reference_matches_master_motion_under_held_control():
+    # Under a zero-order hold the master's acceleration jumps at each control instant; the
+    # channel's quintic piece on [t_k, t_k+1] must use q''(t_k+) at its left end and
+    # q''(t_k+1 -) at its right end. Reference: the master's motion inside the interval,
+    # integrated again from the node state at t_k under the control held over the interval
+    # (SciPy DOP853, rtol 1e-13) with the dynamics written out above. With the post-update
+    # acceleration at both ends the error was 6e-7 rad and 2.3e-3 rad/s (paper NFTSMC, 1 ms);
+    # with both one-sided values it is the interpolant's O(h^6) plus the RK4 node error.
+    from scipy.integrate import solve_ivp
+
+    sc_over = {"simulation.t_end": 6.0}
+    _args, bufs = _run_with_history("paper-nftsmc-v1", sc_over)
+    sc = load_scenario("paper-nftsmc-v1", sc_over)
+    nh = int(np.argmax(bufs["ht"])) + 1  # rows written (the buffer may have spare rows)
+    ht, hq, hdq, hddq = bufs["ht"][:nh], bufs["hq"][:nh], bufs["hdq"][:nh], bufs["hddq"][:, :nh]
+    delay = sc.channel.delay
+    ch = IdealChannel(delay, ht, hq, hdq, hddq[0], hddq[1])
+    Tc = sc.simulation.control_period
+    u_log = bufs["log_u"][0]  # the master's control from each control instant j Tc on
+    rng = np.random.default_rng(3)
+    worst_q = worst_dq = 0.0
+    for t in rng.uniform(1.5, 5.9, 120):
+        T, dT, _ = (float(x) for x in delay.evaluate(t))
+        tau = t - T
+        k = int(np.searchsorted(ht, tau, side="right")) - 1
+        u = u_log[int(np.floor(ht[k] / Tc + 1e-9))]
+        sol = solve_ivp(
+            lambda s, y, u=u: np.concatenate([y[2:], _paper_arm_accel(y[:2], y[2:], u, s)]),
+            (ht[k], tau),
+            np.concatenate([hq[k], hdq[k]]),
+            method="DOP853",
+            rtol=1e-13,
+            atol=1e-15,
+        )
+        exact = sol.y[:, -1]
+        q_sd, dq_sd, _ = ch.reference(t)
+        worst_q = max(worst_q, float(np.abs(q_sd - exact[:2]).max()))
+        worst_dq = max(worst_dq, float(np.abs(dq_sd - (1 - dT) * exact[2:]).max()))
+    assert worst_q <= 1e-12, worst_q
+    assert worst_dq <= 1e-9, worst_dq
+    # the left limits differ from the right ones at control instants (the test has teeth)
+    assert np.abs(hddq[1, 1:] - hddq[0, 1:]).max() > 1.0
+
+
+def test_one_sided_accelerations_equal_in_continuous_mode():
+    # q'' is continuous when the control is evaluated at every stage: both values coincide
+    _args, bufs = _run_with_history(
+        "paper-nftsmc-v1", {"simulation.t_end": 1.0, "simulation.controller_mode": "continuous"}
+    )
+    np.testing.assert_array_equal(bufs["hddq"][0], bufs["hddq"][1])
+
+
+def test_desired_trajectory_keeps_exact_zeros():
+    # q_md = cos t: the velocity at t = 0 is -sin(0) = 0 exactly, not cos(fl(pi/2)) = 6e-17
+    res = simulate(load_scenario("paper-pd-v1", {"simulation.t_end": 0.01}))
+    assert res.dqr[0, 0].tolist() == [0.0, 0.0]
+    assert res.qr[0, 0].tolist() == [1.0, 1.0]

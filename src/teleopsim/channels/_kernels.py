@@ -7,11 +7,17 @@ Delay kinds and their parameter vectors ``p``:
 * ``SINUSOID``:    ``T = p0 + p1 sin(p2 t + p3)``
 * ``PIECEWISE_LINEAR``: ``p = [N, t_0 .. t_{N-1}, T_0 .. T_{N-1}]``, held constant outside
 
-The channel stores the master's samples ``(t_k, q_k, q'_k, q''_k)`` and reconstructs the master's
-motion between them by quintic Hermite interpolation, which matches position, velocity and
-acceleration at both ends (exact for quintic motion, error O(h^6) in position). The slave's
-reference and its derivatives are the exact time derivatives of that interpolant composed with
-``tau(t) = t - T(t)`` (SPEC 4)::
+The channel stores the master's samples ``(t_k, q_k, q'_k, q''_k+, q''_k-)`` and reconstructs the
+master's motion between them by quintic Hermite interpolation, which matches position, velocity
+and acceleration at both ends. Under a zero-order hold the master's acceleration jumps at every
+control instant, so each sample carries both one-sided accelerations: ``hddq[0, k]`` is
+``q''(t_k+)`` (under the control applied from ``t_k`` on) and ``hddq[1, k]`` is ``q''(t_k-)``
+(under the control held over the interval that ends at ``t_k``). The piece on
+``[t_k, t_k+1]`` uses ``q''(t_k+)`` at its left end and ``q''(t_k+1 -)`` at its right end; the
+master's motion is smooth inside the interval, so the piece reproduces it to O(h^6) in
+position and O(h^5) in velocity. Where the acceleration is continuous the two are equal. The
+slave's reference and its derivatives are the exact time derivatives of that interpolant
+composed with ``tau(t) = t - T(t)`` (``docs/model.md``, section 4)::
 
     q_sd   = p(tau)
     q_sd'  = (1 - T') p'(tau)
@@ -216,14 +222,16 @@ def _delayed_joint(
 ) -> tuple[float, float, float]:
     """``(q_sd, q_sd', q_sd'')`` of joint ``j`` on the interval of :func:`_delayed_interval`.
 
-    The quintic Hermite interpolant of the history and the chain rule of SPEC 4.
+    The quintic Hermite interpolant of the history (``hddq`` holds both one-sided
+    accelerations, see the module docstring) and the chain rule.
     """
     if count == 1:
-        y, v, a = hq[0, j], hdq[0, j], hddq[0, j]
-    else:
+        y, v, a = hq[0, j], hdq[0, j], hddq[0, 0, j]
+    else:  # q''(t_k+) at the left end, q''(t_k+1 -) at the right end
         y, v, a = _hermite_point(
-            s, h, ih, hq[k, j], hdq[k, j], hddq[k, j], hq[k + 1, j], hdq[k + 1, j], hddq[k + 1, j]
-        )
+            s, h, ih, hq[k, j], hdq[k, j], hddq[0, k, j], hq[k + 1, j], hdq[k + 1, j],
+            hddq[1, k + 1, j],
+        )  # fmt: skip
     g = 1.0 - dT
     return y, g * v, g * g * a - ddT * v
 
@@ -246,10 +254,12 @@ def delayed_reference(
 ) -> int:
     """The slave's reference ``q_sd(t) = q_m(t - T(t))`` and its two time derivatives.
 
-    Before the first sample has arrived (``arrived`` false) it holds the first sample with zero
-    derivatives. Otherwise it evaluates the quintic Hermite interpolant ``p`` of the history at
-    ``tau = t - T(t)`` and applies the chain rule of SPEC 4 (the module docstring). Returns the
-    updated history pointer. The simulation loop's form is :func:`delayed_reference2`.
+    The history is ``ht`` (K,), ``hq, hdq`` (K, n) and ``hddq`` (2, K, n): the one-sided
+    accelerations ``q''(t_k+)`` and ``q''(t_k-)`` (the module docstring). Before the first
+    sample has arrived (``arrived`` false) it holds the first sample with zero derivatives.
+    Otherwise it evaluates the quintic Hermite interpolant ``p`` of the history at
+    ``tau = t - T(t)`` and applies the chain rule (the module docstring). Returns the updated
+    history pointer. The simulation loop's form is :func:`delayed_reference2`.
     """
     n = out_q.shape[0]
     if not arrived:

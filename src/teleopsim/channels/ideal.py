@@ -19,7 +19,10 @@ __all__ = ["IdealChannel"]
 
 
 class IdealChannel:
-    """A delay line over the master's sampled history ``(t_k, q_k, q'_k, q''_k)`` (SPEC 4).
+    """A delay line over the master's sampled history ``(t_k, q_k, q'_k, q''_k)``.
+
+    The reference at receiver time ``t`` is the quintic Hermite interpolant of the history at
+    ``t - T(t)`` with the chain rule (``docs/model.md``, section 4).
 
     Parameters
     ----------
@@ -28,7 +31,13 @@ class IdealChannel:
     times : array_like, shape (K,)
         Sample times, non-decreasing, starting at 0 (s).
     q, dq, ddq : array_like, shape (K, n)
-        Master position (rad), velocity (rad/s) and acceleration (rad/s^2) at the samples.
+        Master position (rad), velocity (rad/s) and acceleration (rad/s^2) at the samples;
+        where the acceleration jumps at a sample (a control update under a zero-order hold),
+        ``ddq`` is its right limit ``q''(t_k+)``.
+    ddq_left : array_like, shape (K, n), optional
+        The left limits ``q''(t_k-)``. The piece on ``[t_k, t_k+1]`` uses ``ddq[k]`` at its
+        left end and ``ddq_left[k + 1]`` at its right end. Default: ``ddq`` (a continuous
+        acceleration).
 
     Examples
     --------
@@ -43,15 +52,27 @@ class IdealChannel:
     """
 
     def __init__(
-        self, delay: DelayProfile, times: ArrayLike, q: ArrayLike, dq: ArrayLike, ddq: ArrayLike
+        self,
+        delay: DelayProfile,
+        times: ArrayLike,
+        q: ArrayLike,
+        dq: ArrayLike,
+        ddq: ArrayLike,
+        ddq_left: ArrayLike | None = None,
     ) -> None:
         self.delay = delay
         self.times = np.ascontiguousarray(times, dtype=float)
         self.q = np.ascontiguousarray(q, dtype=float)
         self.dq = np.ascontiguousarray(dq, dtype=float)
         self.ddq = np.ascontiguousarray(ddq, dtype=float)
-        if self.q.ndim != 2 or self.q.shape != self.dq.shape or self.q.shape != self.ddq.shape:
-            raise ValueError("q, dq, ddq: must all have shape (K, n)")
+        self.ddq_left = self.ddq if ddq_left is None else np.asarray(ddq_left, dtype=float)
+        shapes = {a.shape for a in (self.q, self.dq, self.ddq, self.ddq_left)}
+        if self.q.ndim != 2 or len(shapes) != 1:
+            raise ValueError(
+                "q, dq, ddq, ddq_left: must all have shape (K, n), got "
+                + ", ".join(str(a.shape) for a in (self.q, self.dq, self.ddq, self.ddq_left))
+            )
+        self._hddq = np.ascontiguousarray(np.stack([self.ddq, self.ddq_left]))
         if self.times.shape != (self.q.shape[0],):
             raise ValueError("times: must have one entry per sample")
         if np.any(np.diff(self.times) < 0):
@@ -73,7 +94,7 @@ class IdealChannel:
             self.times,
             self.q,
             self.dq,
-            self.ddq,
+            self._hddq,
             len(self.times),
             0,
             out[0],

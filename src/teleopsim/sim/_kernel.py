@@ -13,7 +13,10 @@ Order of operations in one step ``[ta, tb]`` (a step may be split at known kinks
 
 1. the master advances from ``ta`` to ``tb``, updates its control if ``tb`` is a control
    instant, evaluates its acceleration at ``tb`` (the first stage of its next step) and pushes
-   the sample ``(tb, q, q', q'')`` into the channel history;
+   the sample ``(tb, q, q', q''(tb+), q''(tb-))`` into the channel history. Where the
+   acceleration jumps at ``tb`` (a control update under the hold, a payload step) the left
+   limit ``q''(tb-)`` is the plant's acceleration at the node under what held before: one more
+   plant solve, the model terms shared;
 2. the slave advances from ``ta`` to ``tb``; its stages read the history, which by then
    reaches ``tb``, so any delay ``T >= 0`` (including zero) is served by interpolation.
 
@@ -91,12 +94,16 @@ NODE_ANCHOR = 16
 
 
 @njit(cache=True, _nrt=False)
-def _sin4(c: np.ndarray, r: int, t: float) -> tuple[float, float, float]:
-    """``c0 + c1 sin(c2 t + c3)`` for row ``r`` of ``c`` and its first two time derivatives."""
+def _cos4(c: np.ndarray, r: int, t: float) -> tuple[float, float, float]:
+    """``c0 + c1 cos(c2 t + c3)`` for row ``r`` of ``c`` and its first two time derivatives.
+
+    The derivatives are written with the sine and cosine of the phase itself, so a zero of
+    ``sin`` (at ``t = 0`` for a zero phase) gives an exact zero velocity.
+    """
     ph = c[r, 2] * t + c[r, 3]
     sn = np.sin(ph)
     cs = np.cos(ph)
-    return c[r, 0] + c[r, 1] * sn, c[r, 1] * c[r, 2] * cs, -c[r, 1] * c[r, 2] * c[r, 2] * sn
+    return c[r, 0] + c[r, 1] * cs, -c[r, 1] * c[r, 2] * sn, -c[r, 1] * c[r, 2] * c[r, 2] * cs
 
 
 @njit(cache=True, _nrt=False)
@@ -122,11 +129,12 @@ def _same(x: float, y: float) -> bool:
 def _sine_table(
     traj: np.ndarray, mass_pert: np.ndarray, dist: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All sine-form inputs ``c0 + c1 sin(c2 t + c3)`` as one table, and their distinct phases.
+    """All sinusoidal inputs ``(c0, c1, c2, c3)`` as one table, and their distinct phases.
 
     Returns ``tab, uidx, uw, uphi``. The rows of ``tab`` (R, 4) are the master's desired
-    trajectory (rows ``j < n``), then the mass perturbations (row ``n + a n_masses + k`` for
-    arm ``a``, mass ``k``), then the disturbances (row ``n + 2 n_masses + a n + j``). Row ``r``
+    trajectory (rows ``j < n``, cosine form ``c0 + c1 cos(c2 t + c3)``), then the mass
+    perturbations (row ``n + a n_masses + k`` for arm ``a``, mass ``k``), then the disturbances
+    (row ``n + 2 n_masses + a n + j``), both in sine form ``c0 + c1 sin(c2 t + c3)``. Row ``r``
     has the phase ``uw[u] t + uphi[u]`` with ``u = uidx[r]``; rows with the same ``(c2, c3)``
     share it, and so one sincos call.
     """
@@ -172,14 +180,17 @@ def _slot_values(
     """Slot ``k``'s sine-table values from its phases' sines and cosines ``psn[k], pcs[k]``.
 
     ``val[k, r]`` is row ``r``'s value and ``dval[k, j], ddval[k, j]`` the first two
-    derivatives of the trajectory rows ``j < n``, with the arithmetic of :func:`_sin4`.
+    derivatives of the trajectory rows ``j < n`` (cosine form), with the arithmetic of
+    :func:`_cos4`.
     """
-    for r in range(tab.shape[0]):
-        val[k, r] = tab[r, 0] + tab[r, 1] * psn[k, uidx[r]]
-    for j in range(dval.shape[1]):
+    n = dval.shape[1]
+    for j in range(n):
         u = uidx[j]
-        dval[k, j] = tab[j, 1] * tab[j, 2] * pcs[k, u]
-        ddval[k, j] = -tab[j, 1] * tab[j, 2] * tab[j, 2] * psn[k, u]
+        val[k, j] = tab[j, 0] + tab[j, 1] * pcs[k, u]
+        dval[k, j] = -tab[j, 1] * tab[j, 2] * psn[k, u]
+        ddval[k, j] = -tab[j, 1] * tab[j, 2] * tab[j, 2] * pcs[k, u]
+    for r in range(n, tab.shape[0]):
+        val[k, r] = tab[r, 0] + tab[r, 1] * psn[k, uidx[r]]
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -329,11 +340,11 @@ def _reference(
         return delayed_reference2(T, dT, ddT, t, arrived, ht, hq, hdq, hddq, hcount, ptr)
     # REF_DESIRED: the desired trajectory, delayed, with the same hold and chain rule
     if not arrived:
-        return ptr, _sin4(tab, 0, 0.0)[0], _sin4(tab, 1, 0.0)[0], 0.0, 0.0, 0.0, 0.0
+        return ptr, _cos4(tab, 0, 0.0)[0], _cos4(tab, 1, 0.0)[0], 0.0, 0.0, 0.0, 0.0
     tau = max(t - T, 0.0)
     g = 1.0 - dT
-    y1, yd1, ydd1 = _sin4(tab, 0, tau)
-    y2, yd2, ydd2 = _sin4(tab, 1, tau)
+    y1, yd1, ydd1 = _cos4(tab, 0, tau)
+    y2, yd2, ydd2 = _cos4(tab, 1, tau)
     return ptr, y1, y2, g * yd1, g * yd2, g * g * ydd1 - ddT * yd1, g * g * ydd2 - ddT * yd2
 
 
@@ -401,19 +412,24 @@ def _push_history(
     t: float,
     Y: np.ndarray,
     K: np.ndarray,
+    am1: float,
+    am2: float,
     ht: np.ndarray,
     hq: np.ndarray,
     hdq: np.ndarray,
     hddq: np.ndarray,
 ) -> None:
-    """Store the master's sample ``(t, q, q', q'')`` as history row ``c`` (``q''``: stage 1)."""
+    """Store the master's sample as history row ``c``: ``(t, q, q')``, ``q''(t+)`` (stage 1 of
+    the next step) into ``hddq[0, c]`` and ``q''(t-) = (am1, am2)`` into ``hddq[1, c]``."""
     ht[c] = t
     hq[c, 0] = Y[0, 0]
     hq[c, 1] = Y[0, 1]
     hdq[c, 0] = Y[0, 2]
     hdq[c, 1] = Y[0, 3]
-    hddq[c, 0] = K[0, 0, 2]
-    hddq[c, 1] = K[0, 0, 3]
+    hddq[0, c, 0] = K[0, 0, 2]
+    hddq[0, c, 1] = K[0, 0, 3]
+    hddq[1, c, 0] = am1
+    hddq[1, c, 1] = am2
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -628,6 +644,10 @@ def _loop(
             pay = pay_a
             scale1 = 1.0
             scale2 = 1.0
+            uo1 = 0.0  # the control held before the node's update
+            uo2 = 0.0
+            am1 = 0.0  # the master's q''(tb-)
+            am2 = 0.0
             # evaluations st = 1..S-1: stages 2..S of the step (stage 1 was evaluated at the
             # node ta); st = S: the node tb, whose evaluation is the first stage of the next
             # step, with the control update at a control instant. t = 0 has only the node.
@@ -692,6 +712,9 @@ def _loop(
                         model_kind, q1, q2, NT[a, 0], NT[a, 1], NT[a, 2], NT[a, 3], NT[a, 4],
                         NT[a, 5],
                     )  # fmt: skip
+                if st == S:
+                    uo1 = ua[0]
+                    uo2 = ua[1]
                 if control:
                     if continuous:
                         x0, x1, x2 = _stage_xc(kst, hs, rk_a, Ya, Ka)
@@ -718,6 +741,27 @@ def _loop(
                     ua[0] + val[k, drow] - C1 - G1,
                     ua[1] + val[k, drow + 1] - C2 - G2,
                 )
+                if a == 0 and st == S:
+                    # the master's left limit q''(tb-) for the channel: where the control
+                    # (zoh) or the payload jumped at tb, the node's acceleration under what
+                    # held over [ta, tb]; elsewhere the acceleration is continuous
+                    am1 = acc1
+                    am2 = acc2
+                    jump_u = at_control and not continuous
+                    if i >= 0 and (jump_u or pay != pay_a):
+                        if pay != pay_a:
+                            M11, M12, M22, C1, C2, G1, G2 = terms2(
+                                model_kind, mp, scale1, scale2, pay_a, c1, s1, c2, s2, dq1, dq2
+                            )
+                        ul1 = uo1 if jump_u else ua[0]
+                        ul2 = uo2 if jump_u else ua[1]
+                        am1, am2 = solve2(
+                            M11,
+                            M12,
+                            M22,
+                            ul1 + val[k, drow] - C1 - G1,
+                            ul2 + val[k, drow + 1] - C2 - G2,
+                        )
                 Ks = Ka[kst]
                 Ks[0] = dq1
                 Ks[1] = dq2
@@ -743,7 +787,7 @@ def _loop(
                     Ya[2 * n + c] += Tc * dxca[c]
                 project_state(ck, cp, Ya[2 * n :])
             if a == 0:
-                _push_history(hcount, tb, Y, K, ht, hq, hdq, hddq)
+                _push_history(hcount, tb, Y, K, am1, am2, ht, hq, hdq, hddq)
                 hcount += 1
         if status != OK:
             break
@@ -830,7 +874,7 @@ def run_kernel(
     ctrl_p, ctrl_x0 : ndarray, shapes (2, NP), (2, NX)
         Controller parameters and initial state.
     traj : ndarray, shape (n, 4)
-        Master's desired trajectory coefficients (sine form).
+        Master's desired trajectory coefficients, ``c0 + c1 cos(c2 t + c3)`` (cosine form).
     delay_kind, delay_p :
         Delay profile (``teleopsim.channels._kernels``).
     ref_source : int
@@ -857,7 +901,9 @@ def run_kernel(
     log_* : ndarray
         Outputs, first axis arm (except ``log_t``, ``log_T``), then sample.
     ht, hq, hdq, hddq : ndarray
-        Workspace for the channel history, at least ``n_ctrl * n_sub + len(splits) + 1`` rows.
+        Workspace for the channel history, at least ``nh = n_ctrl * n_sub + len(splits) + 1``
+        rows: shapes (nh,), (nh, n), (nh, n) and (2, nh, n), the last holding both one-sided
+        accelerations ``q''(t_k+)``, ``q''(t_k-)`` of each sample.
 
     Returns
     -------

@@ -23,11 +23,12 @@ from teleopsim.sim.simulate import kink_times
 __all__ = ["simulate_reference"]
 
 
-def _sin4(c, t):
+def _cos4(c, t):
+    """The desired trajectory's ``c0 + c1 cos(c2 t + c3)`` and its two derivatives."""
     ph = c[2] * t + c[3]
     sn = math.sin(ph)
     cs = math.cos(ph)
-    return c[0] + c[1] * sn, c[1] * c[2] * cs, -c[1] * c[2] * c[2] * sn
+    return c[0] + c[1] * cs, -c[1] * c[2] * sn, -c[1] * c[2] * c[2] * cs
 
 
 class _Inputs:
@@ -53,8 +54,13 @@ class _Inputs:
         return sn * rc + cs * rs, cs * rc - sn * rs
 
     def sin4(self, c):
+        """A sine-form input ``c0 + c1 sin(c2 t + c3)`` (mass perturbation, disturbance)."""
+        return c[0] + c[1] * self.phase(c[2], c[3])[0]
+
+    def cos4(self, c):
+        """The desired trajectory ``c0 + c1 cos(c2 t + c3)`` and its two derivatives."""
         sn, cs = self.phase(c[2], c[3])
-        return c[0] + c[1] * sn, c[1] * c[2] * cs, -c[1] * c[2] * c[2] * sn
+        return c[0] + c[1] * cs, -c[1] * c[2] * sn, -c[1] * c[2] * c[2] * cs
 
     def exp_delay(self):
         if self.base is None:
@@ -267,7 +273,12 @@ def _hermite(t0, t1, y0, v0, a0, y1, v1, a1, tau):
 
 
 class _Channel:
-    """The master's history and the slave's delayed reference (SPEC 4)."""
+    """The master's history and the slave's delayed reference (``docs/model.md``, section 4).
+
+    Each sample keeps both one-sided accelerations: ``ddq`` is ``q''(t_k+)`` and ``ddq_left``
+    is ``q''(t_k-)``; the piece on ``[t_k, t_k+1]`` uses the first at its left end and the
+    second at its right end.
+    """
 
     def __init__(self, sc: Scenario) -> None:
         self.sc = sc
@@ -275,25 +286,27 @@ class _Channel:
         self.q: list[list[float]] = []
         self.dq: list[list[float]] = []
         self.ddq: list[list[float]] = []
+        self.ddq_left: list[list[float]] = []
         self.ptr = 0
 
-    def push(self, t, q, dq, ddq):
+    def push(self, t, q, dq, ddq, ddq_left):
         self.t.append(t)
         self.q.append(list(q))
         self.dq.append(list(dq))
         self.ddq.append(list(ddq))
+        self.ddq_left.append(list(ddq_left))
 
     def reference(self, inp, arrived, traj):
         n = len(traj)
         desired = self.sc.channel.reference == "desired"
         if not arrived:
-            q0 = [_sin4(traj[j], 0.0)[0] for j in range(n)] if desired else list(self.q[0])
+            q0 = [_cos4(traj[j], 0.0)[0] for j in range(n)] if desired else list(self.q[0])
             return q0, [0.0] * n, [0.0] * n
         t = inp.t
         T, dT, ddT = inp.delay()
         tau = max(t - T, 0.0)
         if desired:
-            y, v, a = zip(*(_sin4(traj[j], tau) for j in range(n)), strict=True)
+            y, v, a = zip(*(_cos4(traj[j], tau) for j in range(n)), strict=True)
         else:
             ht = self.t
             k = self.ptr
@@ -317,7 +330,7 @@ class _Channel:
                     self.ddq[k],
                     self.q[k + 1],
                     self.dq[k + 1],
-                    self.ddq[k + 1],
+                    self.ddq_left[k + 1],
                     tau,
                 )
         g = 1.0 - dT
@@ -364,7 +377,7 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
 
     def reference(a, inp, arr):
         if a == 0:
-            rows = (inp.sin4(traj[j]) for j in range(n))
+            rows = (inp.cos4(traj[j]) for j in range(n))
             return tuple(list(x) for x in zip(*rows, strict=True))
         return ch.reference(inp, arr, traj)
 
@@ -384,10 +397,14 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
             e1 = [qr[j] - q[j] for j in range(n)]
             e2 = [dqr[j] - dq[j] for j in range(n)]
             U[a], Sv[a], DXC[a] = _control(ctrls[a], xc, q, dq, e1, e2, ddqr, M0, C0, G0)
-        scale = [1.0 + inp.sin4(pert[a][k])[0] for k in range(nm)]
-        M, Cdq, G = _terms(mp[a], scale, pay, trig, dq)
-        acc = _solve2(M, [U[a][j] + inp.sin4(dist[a][j])[0] - Cdq[j] - G[j] for j in range(n)])
+        acc = plant(a, inp, y, pay, U[a], trig)
         return list(dq) + acc + (list(DXC[a]) if cont else [0.0] * 3)
+
+    def plant(a, inp, y, pay, u, trig):
+        # the true plant's acceleration under the control u
+        scale = [1.0 + inp.sin4(pert[a][k]) for k in range(nm)]
+        M, Cdq, G = _terms(mp[a], scale, pay, trig, y[n : 2 * n])
+        return _solve2(M, [u[j] + inp.sin4(dist[a][j]) - Cdq[j] - G[j] for j in range(n)])
 
     def sample(a, y, ref, trig):
         q, dq = y[:n], y[n : 2 * n]
@@ -440,7 +457,8 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
             Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
             project(a, Y[a])
         if a == 0:
-            ch.push(0.0, Y[0][:n], Y[0][n : 2 * n], Kst[0][0][n : 2 * n])
+            acc0 = Kst[0][0][n : 2 * n]
+            ch.push(0.0, Y[0][:n], Y[0][n : 2 * n], acc0, acc0)
     log_t.append(0.0)
 
     sp = 0
@@ -494,16 +512,22 @@ def simulate_reference(sc: Scenario) -> dict[str, np.ndarray]:
                     raise NotImplementedError("the reference path does not handle divergence")
                 ref = reference(a, at_b, arrived(a, tb))
                 trig = node_trig(a)
+                u_held = list(U[a])
                 if at_control and not cont:
                     sample(a, Y[a], ref, trig)
                 Kst[a][0] = rhs(a, at_b, Y[a], payload(a, tb), ref, trig)
+                acc_left = Kst[a][0][n : 2 * n]  # q''(tb-): the same where nothing jumps
+                jump_u = at_control and not cont
+                if a == 0 and (jump_u or payload(a, tb) != pay):
+                    u_left = u_held if jump_u else U[a]
+                    acc_left = plant(a, at_b, Y[a], pay, u_left, trig)
                 if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
                     log(a, Y[a], ref)
                 if at_control and not cont:
                     Y[a][2 * n :] = [Y[a][2 * n + k] + Tc * DXC[a][k] for k in range(3)]
                     project(a, Y[a])
                 if a == 0:
-                    ch.push(tb, Y[0][:n], Y[0][n : 2 * n], Kst[0][0][n : 2 * n])
+                    ch.push(tb, Y[0][:n], Y[0][n : 2 * n], Kst[0][0][n : 2 * n], acc_left)
             if at_control and ((i + 1) // n_sub) % sim.log_every == 0:
                 log_t.append(((i + 1) // n_sub) * Tc)
             if last:

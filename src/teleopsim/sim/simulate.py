@@ -113,7 +113,7 @@ def _buffers(args: dict[str, Any]) -> dict[str, np.ndarray]:
         "ht": _zeros(nh),
         "hq": _zeros((nh, n)),
         "hdq": _zeros((nh, n)),
-        "hddq": _zeros((nh, n)),
+        "hddq": _zeros((2, nh, n)),  # q''(t_k+) and q''(t_k-) of each sample
     }
 
 

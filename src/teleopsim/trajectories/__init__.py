@@ -59,19 +59,25 @@ class SinusoidTrajectory:
         return np.full(n, float(v))
 
     def coefficients(self, n_joints: int) -> FloatArray:
-        """Kernel coefficients ``(offset, A, w, phi + pi/2)`` per joint (sine form), (n, 4)."""
+        """Kernel coefficients ``(offset, A, w, phi)`` per joint (cosine form), shape (n, 4).
+
+        The kernel writes the derivatives with the sine and cosine of the phase itself
+        (``-A w sin``, ``-A w^2 cos``), so that exact zeros stay exact: a zero phase gives a
+        velocity of exactly 0 at ``t = 0``, where the sine form ``sin(w t + fl(pi/2))`` would
+        give 6e-17.
+        """
         c = np.empty((n_joints, 4))
         c[:, 0] = self._vec("offset", n_joints)
         c[:, 1] = self._vec("amplitude", n_joints)
         c[:, 2] = self._vec("frequency", n_joints)
-        c[:, 3] = self._vec("phase", n_joints) + np.pi / 2
+        c[:, 3] = self._vec("phase", n_joints)
         return c
 
     def __call__(self, t: float | FloatArray, n_joints: int = 2) -> FloatArray:
         """``q_d(t)``, shape ``t.shape + (n_joints,)``."""
         c = self.coefficients(n_joints)
         t = np.asarray(t, dtype=float)[..., None]
-        return c[:, 0] + c[:, 1] * np.sin(c[:, 2] * t + c[:, 3])
+        return c[:, 0] + c[:, 1] * np.cos(c[:, 2] * t + c[:, 3])
 
     def to_dict(self) -> dict[str, object]:
         def conv(v: float | tuple[float, ...]) -> float | list[float]:
