@@ -200,6 +200,6 @@ def test_a_scenario_naming_only_the_kind_gets_the_tuned_gains_and_settles():
     assert m["status"] == "ok"
     for arm in ("master", "slave"):
         track = m[arm]["tracking"]
-        # measured: late RMS 8.1e-4 / 2.1e-3 rad, settled at 2.9 / 3.1 s (master / slave)
+        # measured: late RMS 8.1e-4 / 2.2e-3 rad, settled at 2.9 / 3.1 s (master / slave)
         assert track["late"]["rms"] < 5e-3, arm
         assert track["settling_time"] is not None and track["settling_time"] < 5.0, arm
