@@ -286,3 +286,14 @@ def test_params_or_score_is_required_and_score_takes_no_params(tmp_path, capsys)
     assert capsys.readouterr().err.startswith("error: --params: must name what to tune")
     assert main([*base, "--score", "--params", "K=1:2"]) == EXIT_INPUT
     assert "--params: must not be given with --score" in capsys.readouterr().err
+
+
+def test_a_tuned_key_set_by_the_sweeps_overrides_is_refused(tmp_path):
+    draws = tmp_path / "draws.toml"
+    draws.write_text(DRAWS + '[overrides]\n"slave.controller.K" = 3.0\n')
+    sc = load_scenario("paper-anftsmc-v1", SHORT_SETS)
+    ps = parse_params("K=0.5:20:log", None, sc.to_dict())
+    with pytest.raises(ParameterError) as info:
+        tune(sc, ps, BOTH, tmp_path / "t", sweep=draws, workers=1)
+    assert info.value.field == "--params" and info.value.value == "slave.controller.K"
+    assert not (tmp_path / "t").exists()

@@ -424,8 +424,10 @@ def _batch(scenario: Any, sweep: SweepSpec | None, runs: int | None, keys: set[s
         return _Batch(scenario.to_dict(), [{}], 2.0, None, 1)
     if runs is not None and (isinstance(runs, bool) or not isinstance(runs, int) or runs < 1):
         raise ParameterError("--runs", "must be an integer >= 1", runs)
-    for k in sorted(keys & set(sweep.overrides)):
-        raise ParameterError("--params", f"must not be set by the overrides of {sweep.id}", k)
+    clash = sorted(keys & set(sweep.overrides))
+    if clash:  # the re-score applies the overrides to best.toml: they would win there
+        where = f"must not be set by the overrides of {sweep.id}"
+        raise ParameterError("--params", where, clash[0])
     try:
         base = scenario.replace(**sweep.overrides).to_dict()
     except ParameterError as err:
