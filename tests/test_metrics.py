@@ -1,4 +1,4 @@
-"""Metrics (SPEC 8): NumPy reference functions on analytic signals, and the compiled batch
+"""Metrics (docs/model.md §8): NumPy reference functions on analytic signals, and the compiled batch
 metrics against them on real runs."""
 
 from __future__ import annotations
@@ -35,6 +35,31 @@ def test_settling_time_definition():
     e3 = e.copy()
     e3[12, 0] = 0.05  # a later excursion moves the settling time after it
     assert metrics.settling_time(t, e3, 0.01) == t[13]
+
+
+def test_band_excursions_lists_every_exit_and_the_last_entry():
+    # a synthetic error with two excursions after t = 5, like NFTSMC's slave after the payload:
+    # out of a 0.01 band over [7.6, 8.2) and [13.9, 14.5), inside elsewhere
+    t = np.round(np.arange(0.0, 20.0, 0.1), 10)
+    e = np.zeros((len(t), 2))
+    e[(t >= 7.6) & (t < 8.2), 0] = 0.02
+    e[(t >= 13.9) & (t < 14.5), 1] = -0.03
+    e[t < 1.0, 0] = 0.5  # the initial transient, before the window
+    exits = metrics.band_excursions(t, e, 0.01, start=5.0)
+    assert exits == [(7.6, 8.2), (13.9, 14.5)]
+    # recovery is the last entry into the band, 9.5 s after t = 5, not the first one
+    assert exits[-1][1] - 5.0 == pytest.approx(9.5)
+    # without a start the transient counts; the settling time is the last entry
+    assert metrics.band_excursions(t, e, 0.01)[0] == (0.0, 1.0)
+    assert metrics.settling_time(t, e, 0.01) == 14.5
+    # an excursion under way at the start begins there; one still under way ends in None
+    e[t >= 19.0, 1] = 0.05
+    assert metrics.band_excursions(t, e, 0.01, start=7.8) == [
+        (7.8, 8.2),
+        (13.9, 14.5),
+        (19.0, None),
+    ]
+    assert metrics.band_excursions(t, np.zeros_like(e), 0.01, start=5.0) == []
 
 
 def test_chattering_effort_and_drift():

@@ -1,4 +1,5 @@
-"""Metrics of SPEC 8: error norms, settling time, control effort, chattering, adaptation drift.
+"""Metrics of ``docs/model.md`` §8: error norms, settling time, band excursions, control effort,
+chattering, adaptation drift.
 
 All functions take sampled signals ``(t, x)`` with ``x`` of shape (N, n) and return plain floats,
 so their results serialise to JSON. A settling time that is never reached is ``None``.
@@ -12,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "band_excursions",
     "chattering",
     "control_effort",
     "drift_rate",
@@ -46,11 +48,49 @@ def settling_time(t: FloatArray, e: FloatArray, band: float) -> float | None:
 
     Returns ``None`` if the error is outside the band at the last sample.
     """
-    inside = np.all(np.abs(e) <= band, axis=1)
-    if len(inside) == 0 or not inside[-1]:
+    if len(t) == 0:
         return None
-    outside = np.flatnonzero(~inside)
-    return float(t[0]) if len(outside) == 0 else float(t[outside[-1] + 1])
+    exits = band_excursions(t, e, band)
+    return float(t[0]) if not exits else exits[-1][1]
+
+
+def band_excursions(
+    t: FloatArray, e: FloatArray, band: float, start: float | None = None
+) -> list[tuple[float, float | None]]:
+    """Every excursion of the error out of the band from ``start`` on.
+
+    A sample is inside the band when ``|e_j| <= band`` on every joint. An excursion runs from
+    its first sample outside to the first sample back inside; one already under way at
+    ``start`` begins at the first sample at or after ``start``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Sample times (s).
+    e : ndarray, shape (N, n)
+        The error (rad).
+    band : float
+        Half-width of the band (rad).
+    start : float, optional
+        Only samples at or after this time count (s); ``None`` counts them all.
+
+    Returns
+    -------
+    list of (float, float or None)
+        ``(exit, entry)`` times in order; ``entry`` is ``None`` for an excursion still under way
+        at the last sample. The last ``entry`` is the last entry into the band.
+    """
+    sel = window_mask(t, start)
+    ts = t[sel]
+    inside = np.all(np.abs(e[sel]) <= band, axis=1)
+    change = np.flatnonzero(np.diff(inside.astype(np.int8))) + 1
+    # exits and entries alternate, so the i-th entry closes the i-th exit
+    exits = [float(ts[k]) for k in change if not inside[k]]
+    if len(inside) and not inside[0]:
+        exits.insert(0, float(ts[0]))
+    entries: list[float | None] = [float(ts[k]) for k in change if inside[k]]
+    entries += [None] * (len(exits) - len(entries))
+    return list(zip(exits, entries, strict=True))
 
 
 def error_metrics(t: FloatArray, e: FloatArray) -> dict[str, float]:
