@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
+import shlex
 import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from teleopsim import cli
+from teleopsim import cli, load_scenario
 from teleopsim.reproduce.claims import Thresholds, best_lag, evaluate_claims
 from teleopsim.reproduce.report import FIGURE_LIST
-from teleopsim.reproduce.run import reproduce
+from teleopsim.reproduce.run import REMEDIED_ID, reproduce
 from teleopsim.reproduce.study import StudyAxis, _both, run_study
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "src" / "teleopsim" / "scenarios"
+CRITERIA = ("settling", "tracking", "payload", "chattering")
 
 
 @pytest.fixture(scope="module")
@@ -77,12 +83,112 @@ def test_claim_verdicts_follow_the_numbers(report_dir):
     assert v["anftsmc-delay-no-effect"] is True and base["anftsmc-delay-no-effect"] is False
 
 
+def _verdicts(rows):
+    return {c["id"]: c["holds"] for c in rows}
+
+
+def test_better_than_nftsmc_is_judged_on_each_criterion_for_both_laws(report_dir):
+    summary = json.loads((report_dir / "summary.json").read_text())
+    for key in ("claims", "claims_remedied"):
+        for mode in ("zoh", "continuous"):
+            ids = [c["id"] for c in summary[key][mode]]
+            assert [f"anftsmc-better-{c}" for c in CRITERIA] == [
+                i for i in ids if i.startswith("anftsmc-better-")
+            ]
+    meas = summary["measurements"]["zoh"]
+    lit = _verdicts(summary["claims"]["zoh"])
+    rem = _verdicts(summary["claims_remedied"]["zoh"])
+    # the literal law settles the slave far sooner than NFTSMC but chatters more; the
+    # remedied law's verdicts come from its own runs
+    assert lit["anftsmc-better-settling"] is True and lit["anftsmc-better-chattering"] is False
+    assert rem["anftsmc-better-chattering"] is True
+    assert (
+        meas["anftsmc_remedied"]["chattering_late_slave"]
+        < meas["nftsmc"]["chattering_late_slave"]
+        < meas["anftsmc"]["chattering_late_slave"]
+    )
+    # each verdict follows its own numbers: swapping the two laws flips every strict one
+    swapped = _verdicts(
+        evaluate_claims(
+            {**meas, "nftsmc": meas["anftsmc"], "anftsmc": meas["nftsmc"]}, Thresholds(), 20.0, 5.0
+        )
+    )
+    for c in ("settling", "chattering"):
+        assert swapped[f"anftsmc-better-{c}"] is not lit[f"anftsmc-better-{c}"], c
+
+
+def test_payload_reports_every_exit_and_recovery_is_the_last_entry(report_dir):
+    summary = json.loads((report_dir / "summary.json").read_text())
+    n = summary["measurements"]["zoh"]["nftsmc"]
+    exits = n["payload_exits"]
+    # NFTSMC's slave leaves the band twice after the payload (near 7.6-8.2 s and 13.9-14.5 s)
+    assert len(exits) >= 2 and all(a >= n["payload_time"] for a, _ in exits)
+    assert exits[0][1] < exits[1][0]
+    assert n["payload_recovery"] == pytest.approx(exits[-1][1] - n["payload_time"])
+    assert n["payload_recovery"] > 5.0  # beyond any 5 s window after the step
+    row = {c["id"]: c for c in summary["claims"]["zoh"]}["nftsmc-payload"]
+    for a, b in exits:
+        assert f"{a:.2f}-{b:.2f}" in row["measured"]
+    assert row["holds"] is False
+
+
+def test_remedied_scenario_is_the_literal_one_plus_the_remedies():
+    lit = load_scenario("paper-anftsmc-v1").to_dict()
+    rem = load_scenario(REMEDIED_ID).to_dict()
+    remedies = ("boundary_layer", "c_max", "dead_zone")
+    for arm in ("master", "slave"):
+        c = rem[arm]["controller"]
+        assert c["boundary_layer"] > 0 and c["dead_zone"] > 0 and c["c_max"] != float("inf")
+        for sc in (lit, rem):
+            for k in remedies:
+                sc[arm]["controller"].pop(k)
+    for sc in (lit, rem):
+        sc.pop("id")
+        sc.pop("description")
+    # the same gains, plant, channel and payload: only the remedies differ
+    assert rem == lit
+
+
+def test_report_has_both_law_columns_and_lists_the_choices_left_open(report_dir):
+    html = (report_dir / "report.html").read_text()
+    assert "literal law (paper-anftsmc-v1)" in html
+    assert f"remedied law ({REMEDIED_ID})" in html
+    choices = html[html.index("Choices the paper left open") :]
+    choices = choices[: choices.index("</table>")]
+    for item in (
+        "0.1 sin t",
+        "M11",
+        "G1",
+        "(26)",
+        "M0",
+        "q_m(0)",
+        "sample time",
+        "solver",
+        "horizon",
+        "Sec. III",
+    ):
+        assert item in choices, item
+
+
+def test_scenario_comments_name_only_existing_cli_options():
+    parser = cli.build_parser()
+    commands = [
+        cmd
+        for path in sorted(SCENARIOS.glob("*.toml"))
+        for cmd in re.findall(r"`teleopsim ([^`]+)`", path.read_text())
+    ]
+    assert commands  # the comments do point to the command that reruns the study
+    for cmd in commands:
+        parser.parse_args(shlex.split(cmd))  # SystemExit on an unknown option
+
+
 def test_mode_comparison_present(report_dir):
     summary = json.loads((report_dir / "summary.json").read_text())
     assert [c["id"] for c in summary["claims"]["zoh"]] == [
         c["id"] for c in summary["claims"]["continuous"]
     ]
     assert "paper-anftsmc-v1/continuous" in summary["runs"]
+    assert f"{REMEDIED_ID}/continuous" in summary["runs"]
 
 
 def test_summary_is_deterministic(report_dir, tmp_path):

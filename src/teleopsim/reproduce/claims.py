@@ -1,8 +1,10 @@
-"""The paper's claims as rules over measured numbers (SPEC 7).
+"""The paper's claims as rules over measured numbers (``docs/model.md`` §7).
 
 Each claim is a function of the measurements of :func:`measure` and of the thresholds in
 :class:`Thresholds`; no verdict is written by hand. Changing a threshold changes the verdicts
-that depend on it, which the tests check.
+that depend on it, which the tests check. "ANFTSMC performs better than NFTSMC" is judged on
+each of the paper's criteria separately: settling time, tracking error, robustness to the
+payload and chattering.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from teleopsim.metrics import band_excursions
 from teleopsim.sim.result import SimulationResult
 
 __all__ = ["Thresholds", "best_lag", "evaluate_claims", "measure"]
@@ -36,7 +39,8 @@ class Thresholds:
     payload_peak : float
         Robust to the payload: peak error after the step at most this (rad).
     payload_recovery : float
-        ... and back inside the settling band within this (s).
+        ... and in the settling band for good (its last entry) within this long after the
+        step (s).
     """
 
     one_second: float = 2.0
@@ -67,24 +71,6 @@ def best_lag(
     return best
 
 
-def _recovery(
-    res: SimulationResult, t_p: float, band: float, horizon: float
-) -> tuple[float, float | None]:
-    """Peak slave error norm after ``t_p``, and the time until it re-enters the band for good."""
-    t = res.t
-    e = res.error("slave")
-    sel = (t >= t_p) & (t <= t_p + horizon)
-    if not np.any(sel):
-        return float("nan"), None
-    norm = np.sqrt(np.sum(e[sel] ** 2, axis=1))
-    inside = np.all(np.abs(e[sel]) <= band, axis=1)
-    peak = float(norm.max())
-    if not inside[-1]:
-        return peak, None
-    out = np.flatnonzero(~inside)
-    return peak, 0.0 if len(out) == 0 else float(t[sel][out[-1] + 1] - t_p)
-
-
 def measure(res: SimulationResult, zero_delay: SimulationResult | None = None) -> dict[str, Any]:
     """The numbers the claims are judged on, for one run."""
     m = res.metrics
@@ -108,13 +94,16 @@ def measure(res: SimulationResult, zero_delay: SimulationResult | None = None) -
     slave_payloads = [p for p in sc.payload if p.arm == "slave" and p.time < t_end]
     if slave_payloads and res.ok:
         t_p = slave_payloads[0].time
-        peak, rec = _recovery(res, t_p, band, min(5.0, t_end - t_p))
-        before = (res.t >= t_p - 1.0) & (res.t < t_p)
         e = res.error("slave")
+        norm = np.sqrt(np.sum(e**2, axis=1))
+        before = (res.t >= t_p - 1.0) & (res.t < t_p)
+        exits = band_excursions(res.t, e, band, t_p)
+        last_entry = t_p if not exits else exits[-1][1]
         out["payload_time"] = t_p
-        out["payload_peak"] = peak
-        out["payload_recovery"] = rec
-        out["pre_payload_peak"] = float(np.sqrt(np.sum(e[before] ** 2, axis=1)).max())
+        out["payload_peak"] = float(norm[res.t >= t_p].max())
+        out["pre_payload_peak"] = float(norm[before].max())
+        out["payload_exits"] = [list(x) for x in exits]
+        out["payload_recovery"] = None if last_entry is None else float(last_entry - t_p)
     if zero_delay is not None:
         out["late_rms_slave_zero_delay"] = zero_delay.metrics["slave"]["tracking"]["late"]["rms"]
         out["mismatch_late_rms_zero_delay"] = zero_delay.metrics["mismatch"]["late"]["rms"]
@@ -129,6 +118,87 @@ def _fmt(x: Any, unit: str = "", spec: str = ".3g") -> str:
     return f"{format(x, spec)}{(' ' + unit) if unit else ''}"
 
 
+def _excursions(m: dict[str, Any]) -> str:
+    """The slave's exits from the band after the payload, and its last entry, as text."""
+    exits = m["payload_exits"]
+    if not exits:
+        return "never leaves the band"
+    spans = ", ".join(f"{a:.2f}-{_fmt(b, spec='.2f')}" for a, b in exits)
+    rec = m["payload_recovery"]
+    tail = "still out at the end" if rec is None else f"last entry {_fmt(rec, 's')} after the step"
+    return f"out of the band at {spans} s; {tail}"
+
+
+def _worst(*xs: float | None) -> float:
+    """The latest of settling or recovery times, ``inf`` if any is never reached."""
+    return max(np.inf if x is None else x for x in xs)
+
+
+def _better_rows(n: dict[str, Any], a: dict[str, Any]) -> list[dict[str, Any]]:
+    """Judge "ANFTSMC performs better than NFTSMC" on each of the paper's criteria."""
+    claim = "ANFTSMC performs better than NFTSMC: "
+    where = "Abstract, Sec. VI"
+    rows = [
+        {
+            "id": "anftsmc-better-settling",
+            "claim": claim + "settling time",
+            "where": where,
+            "measured": "settling, master / slave: ANFTSMC "
+            f"{_fmt(a['settling_master'], 's')} / {_fmt(a['settling_slave'], 's')}, NFTSMC "
+            f"{_fmt(n['settling_master'], 's')} / {_fmt(n['settling_slave'], 's')}",
+            "rule": "ANFTSMC's later arm settles before NFTSMC's later arm",
+            "holds": bool(
+                _worst(a["settling_master"], a["settling_slave"])
+                < _worst(n["settling_master"], n["settling_slave"])
+            ),
+        },
+        {
+            "id": "anftsmc-better-tracking",
+            "claim": claim + "tracking error",
+            "where": where,
+            "measured": "late RMS error, master / slave: ANFTSMC "
+            f"{_fmt(a['late_rms_master'], spec='.2e')} / {_fmt(a['late_rms_slave'], 'rad', '.2e')}"
+            f", NFTSMC {_fmt(n['late_rms_master'], spec='.2e')} / "
+            f"{_fmt(n['late_rms_slave'], 'rad', '.2e')}",
+            "rule": "ANFTSMC's at most NFTSMC's on both arms",
+            "holds": bool(
+                a["late_rms_master"] <= n["late_rms_master"]
+                and a["late_rms_slave"] <= n["late_rms_slave"]
+            ),
+        },
+    ]
+    if "payload_peak" in a and "payload_peak" in n:
+        rows.append(
+            {
+                "id": "anftsmc-better-payload",
+                "claim": claim + "robustness to the payload",
+                "where": where,
+                "measured": "slave peak error after the step: ANFTSMC "
+                f"{_fmt(a['payload_peak'], 'rad')}, NFTSMC {_fmt(n['payload_peak'], 'rad')}; "
+                f"last entry into the band after the step: ANFTSMC "
+                f"{_fmt(a['payload_recovery'], 's')}, NFTSMC {_fmt(n['payload_recovery'], 's')}",
+                "rule": "ANFTSMC's peak and last entry at most NFTSMC's",
+                "holds": bool(
+                    a["payload_peak"] <= n["payload_peak"]
+                    and _worst(a["payload_recovery"]) <= _worst(n["payload_recovery"])
+                ),
+            }
+        )
+    rows.append(
+        {
+            "id": "anftsmc-better-chattering",
+            "claim": claim + "chattering",
+            "where": where,
+            "measured": "late total variation of u, slave: ANFTSMC "
+            f"{_fmt(a['chattering_late_slave'], 'N m/s')}, NFTSMC "
+            f"{_fmt(n['chattering_late_slave'], 'N m/s')}",
+            "rule": "ANFTSMC's below NFTSMC's",
+            "holds": bool(a["chattering_late_slave"] < n["chattering_late_slave"]),
+        }
+    )
+    return rows
+
+
 def evaluate_claims(
     meas: dict[str, dict[str, Any]], thr: Thresholds, t_end: float, late_window: float
 ) -> list[dict[str, Any]]:
@@ -137,7 +207,8 @@ def evaluate_claims(
     Parameters
     ----------
     meas : dict
-        :func:`measure` output keyed by ``"nftsmc"``, ``"anftsmc"`` and ``"ctc"``.
+        :func:`measure` output keyed by ``"nftsmc"``, ``"anftsmc"`` (the ANFTSMC law judged:
+        the literal or the remedied one) and ``"ctc"``.
     thr : Thresholds
         The thresholds.
     t_end, late_window : float
@@ -184,18 +255,6 @@ def evaluate_claims(
             f" = {_fmt(ratio)} x computed torque's",
             "rule": f"at least {thr.chatter_ratio:g} x the smooth computed-torque baseline",
             "holds": bool(ratio >= thr.chatter_ratio),
-        }
-    )
-    rows.append(
-        {
-            "id": "anftsmc-less-chattering",
-            "claim": "ANFTSMC performs better than NFTSMC (less chattering)",
-            "where": "Abstract, Sec. VI",
-            "measured": f"late total variation of u, slave: ANFTSMC "
-            f"{_fmt(a['chattering_late_slave'], 'N m/s')}, NFTSMC "
-            f"{_fmt(n['chattering_late_slave'], 'N m/s')}",
-            "rule": "ANFTSMC's below NFTSMC's",
-            "holds": bool(a["chattering_late_slave"] < n["chattering_late_slave"]),
         }
     )
     rows.append(
@@ -252,10 +311,9 @@ def evaluate_claims(
                 "claim": f"{name} is robust to the payload picked up at {m['payload_time']:g} s",
                 "where": "Sec. V",
                 "measured": f"slave peak error after the step {_fmt(m['payload_peak'], 'rad')} "
-                f"(before: {_fmt(m['pre_payload_peak'], 'rad')}), back in the band after "
-                f"{_fmt(rec, 's')}",
-                "rule": f"peak <= {thr.payload_peak:g} rad and recovery <= "
-                f"{thr.payload_recovery:g} s",
+                f"(before: {_fmt(m['pre_payload_peak'], 'rad')}); {_excursions(m)}",
+                "rule": f"peak <= {thr.payload_peak:g} rad and last entry into the band <= "
+                f"{thr.payload_recovery:g} s after the step",
                 "holds": bool(
                     m["payload_peak"] <= thr.payload_peak
                     and rec is not None
@@ -263,6 +321,7 @@ def evaluate_claims(
                 ),
             }
         )
+    rows += _better_rows(n, a)
     return rows
 
 

@@ -7,9 +7,10 @@ import html
 from pathlib import Path
 from typing import Any
 
+from teleopsim.reproduce.run import REMEDIED_ID
 from teleopsim.sim.result import SimulationResult
 
-__all__ = ["FIGURE_LIST", "write_report"]
+__all__ = ["FIGURE_LIST", "open_choices", "write_report"]
 
 # (file stem, caption): the paper's figures in its order, then the signals its text discusses
 FIGURE_LIST: list[tuple[str, str]] = [
@@ -89,6 +90,7 @@ def make_figures(
         for name, sid in (
             ("NFTSMC", "paper-nftsmc-v1"),
             ("ANFTSMC", "paper-anftsmc-v1"),
+            ("ANFTSMC, remedied", REMEDIED_ID),
             ("PD + gravity", "paper-pd-v1"),
             ("computed torque", "paper-ctc-v1"),
             ("SMC, boundary layer", "paper-smc-v1"),
@@ -136,37 +138,60 @@ def _verdict(holds: bool) -> str:
     return '<span class="ok">holds</span>' if holds else '<span class="no">does not hold</span>'
 
 
-def _claims_html(summary: dict[str, Any]) -> str:
-    zoh = summary["claims"]["zoh"]
-    cont = {c["id"]: c for c in summary["claims"]["continuous"]}
+LAW_LABELS = {
+    "claims": "literal law (paper-anftsmc-v1)",
+    "claims_remedied": "remedied law (paper-anftsmc-remedied-v1)",
+}
+
+
+def _claims_table(summary: dict[str, Any], mode: str) -> str:
+    """One row per claim; the literal and the remedied ANFTSMC law side by side."""
+    lit = summary["claims"][mode]
+    rem = {c["id"]: c for c in summary["claims_remedied"][mode]}
     rows = []
-    for c in zoh:
-        k = cont.get(c["id"])
+    for c in lit:
+        r = rem[c["id"]]
         rows.append(
             [
                 html.escape(c["claim"]) + f"<br><small>{html.escape(c['where'])}; rule: "
                 f"{html.escape(c['rule'])}</small>",
                 html.escape(c["measured"]),
                 _verdict(c["holds"]),
-                html.escape(k["measured"]) if k else "",
-                _verdict(k["holds"]) if k else "",
+                "same runs (NFTSMC only)"
+                if r["measured"] == c["measured"]
+                else html.escape(r["measured"]),
+                _verdict(r["holds"]),
             ]
         )
-    changed = [c["claim"] for c in zoh if c["id"] in cont and cont[c["id"]]["holds"] != c["holds"]]
-    note = (
-        "<p>The controller mode changes no verdict.</p>"
-        if not changed
-        else "<p>The controller mode changes the verdict of: "
-        + "; ".join(html.escape(x) for x in changed)
-        + ".</p>"
-    )
-    return (
-        _table(
-            ["claim", "measured (zoh, Tc = 1 ms)", "verdict", "measured (continuous)", "verdict"],
-            rows,
-            "claims",
+    heads = [f"{x}: {y}" for x in LAW_LABELS.values() for y in ("measured", "verdict")]
+    return _table(["claim", *heads], rows, "claims")
+
+
+def _claims_html(summary: dict[str, Any]) -> str:
+    notes = []
+    for key, label in LAW_LABELS.items():
+        cont = {c["id"]: c for c in summary[key]["continuous"]}
+        changed = [c["claim"] for c in summary[key]["zoh"] if cont[c["id"]]["holds"] != c["holds"]]
+        notes.append(
+            f"<p>{html.escape(label)}: the controller mode changes "
+            + (
+                "no verdict."
+                if not changed
+                else "the verdict of: " + "; ".join(html.escape(x) for x in changed) + "."
+            )
+            + "</p>"
         )
-        + note
+    return (
+        "<p>The verdicts on ANFTSMC are given twice: for the paper's literal adaptive law (26), "
+        "whose estimates grow without bound under a sampled sign(s), and for the same law with "
+        "the drift remedied (boundary layer, projection, dead zone; see "
+        "<code>docs/model.md</code> §5). Whether ANFTSMC performs better than NFTSMC is judged "
+        "on each criterion of the paper separately.</p>"
+        "<h3>Controller under a zero-order hold (Tc = 1 ms)</h3>"
+        + _claims_table(summary, "zoh")
+        + "<h3>Continuous controller</h3>"
+        + _claims_table(summary, "continuous")
+        + "".join(notes)
     )
 
 
@@ -307,7 +332,76 @@ def _defaults_html(summary: dict[str, Any]) -> str:
         ["horizon", f"{sim['t_end']:g} s", ""],
         ["drift remedies", "all off", "the paper's literal law"],
     ]
+    rem = summary["defaults"][REMEDIED_ID]["slave"]["controller"]
+    rows.append(
+        [
+            f"drift remedies of {REMEDIED_ID}",
+            f"boundary layer {rem['boundary_layer']:g}, projection c_max {_values(rem['c_max'])}, "
+            f"dead zone {rem['dead_zone']:g}",
+            "the remedied law; otherwise as paper-anftsmc-v1",
+        ]
+    )
     return _table(["parameter", "default", "role"], [[html.escape(x) for x in r] for r in rows])
+
+
+def _values(x: Any) -> str:
+    """A scalar or a per-estimate sequence as text."""
+    return ", ".join(f"{v:g}" for v in x) if isinstance(x, list | tuple) else f"{x:g}"
+
+
+def open_choices(summary: dict[str, Any]) -> list[tuple[str, str, str]]:
+    """What teleopsim does where the paper is silent or wrong, with where ``docs/model.md``
+    states it: ``(the paper, teleopsim, section)`` rows."""
+    sc = summary["defaults"]["paper-anftsmc-v1"]
+    sim = sc["simulation"]
+    return [
+        (
+            "Fig. 2 (mass uncertainty) is not in the text; |delta| <= 0.1",
+            "delta(t) = 0.1 sin t on both masses of both arms",
+            "§3",
+        ),
+        (
+            "M11 = m2 l2^2 + l2^2 (m1 + m2) + ... (typo)",
+            "M11 = (m1 + m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2",
+            "§2, §6",
+        ),
+        (
+            "G1's second term lacks g (typo)",
+            "G1 = (m1 + m2) g l1 cos q1 + m2 g l2 cos(q1 + q2)",
+            "§2, §6",
+        ),
+        ("(9) uses the true inertia M", "the nominal M0, as in (16)", "§5, §6"),
+        (
+            "regressors c0_hat ||q||, ||q'|| in (16)/(21), ||q||^2 in (26)",
+            "c1_hat ||q||, c2_hat ||q'||^2 in (16)/(21); ||q'||^2 in (26)",
+            "§5, §6",
+        ),
+        ("the bound on F written as an equality", "a bound (<=)", "§2, §6"),
+        (
+            "Sec. III: q_sd = q_md(t - T); Sec. V: q_m(t - T)",
+            "q_m(t - T) (Sec. V) by default, both available",
+            "§4, §6",
+        ),
+        (
+            "the slave's reference before the first sample arrives",
+            "holds q_m(0) with zero derivatives until t - T(t) >= 0",
+            "§4",
+        ),
+        ("the reaching gain K, a, gamma_j, cj_hat(0)", "chosen by the study below", "§5, §6"),
+        (
+            "the controller's sample time",
+            f"{sim['control_period']:g} s, zero-order hold "
+            f"(controller mode {sim['controller_mode']})",
+            "§5",
+        ),
+        ("the solver", f"{sim['integrator']}, {sim['substeps']} step(s) per control period", "§5"),
+        ("the horizon", f"{sim['t_end']:g} s", "§7"),
+    ]
+
+
+def _choices_html(summary: dict[str, Any]) -> str:
+    rows = [[html.escape(x) for x in r] for r in open_choices(summary)]
+    return _table(["the paper", "teleopsim", "docs/model.md"], rows, "choices")
 
 
 _CSS = """
@@ -340,11 +434,14 @@ def write_report(
         "<h1>Adaptive finite-time control of master-slave manipulators with time-varying "
         "delay: reproduction</h1>",
         "<p>Every number below is measured by teleopsim from the scenarios "
-        "<code>paper-nftsmc-v1</code> and <code>paper-anftsmc-v1</code> and is also in "
+        "<code>paper-nftsmc-v1</code>, <code>paper-anftsmc-v1</code> and "
+        f"<code>{REMEDIED_ID}</code> and is also in "
         "<code>summary.json</code>. Verdicts are computed from the numbers by the rules "
         "shown; thresholds are in <code>summary.json</code> under <code>thresholds</code>.</p>",
         "<h2>The paper's claims</h2>",
         _claims_html(summary),
+        "<h2>Choices the paper left open</h2>",
+        _choices_html(summary),
         "<h2>Defaults chosen for what the paper left out</h2>",
         _defaults_html(summary),
         "<p>The study below shows how each was chosen.</p>",

@@ -1,5 +1,9 @@
 """``teleopsim reproduce``: the paper's scenarios, its claims checked, baselines, the study.
 
+The claims are judged twice: with the paper's literal ANFTSMC law (``paper-anftsmc-v1``,
+``summary["claims"]``) and with its drift remedied (``paper-anftsmc-remedied-v1``,
+``summary["claims_remedied"]``); the NFTSMC rows are the same in both.
+
 Writes into ``out``:
 
 * ``summary.json``: every number the report quotes (deterministic: no timings),
@@ -18,9 +22,11 @@ from teleopsim.sim.result import SimulationResult
 from teleopsim.sim.scenario import load_scenario
 from teleopsim.sim.simulate import simulate
 
-__all__ = ["BASELINE_IDS", "MODES", "PAPER_IDS", "reproduce"]
+__all__ = ["BASELINE_IDS", "MODES", "PAPER_IDS", "REMEDIED_ID", "reproduce"]
 
 PAPER_IDS = {"nftsmc": "paper-nftsmc-v1", "anftsmc": "paper-anftsmc-v1"}
+#: ANFTSMC with the literal law's drift remedied (boundary layer, projection, dead zone)
+REMEDIED_ID = "paper-anftsmc-remedied-v1"
 BASELINE_IDS = {"pd": "paper-pd-v1", "ctc": "paper-ctc-v1", "smc": "paper-smc-v1"}
 MODES = ("zoh", "continuous")
 
@@ -34,16 +40,21 @@ def run_paper(
 ) -> tuple[dict[str, Any], dict[str, SimulationResult]]:
     """Run the paper scenarios (both modes) and the baselines; judge the claims."""
     results: dict[str, SimulationResult] = {}
-    summary: dict[str, Any] = {"runs": {}, "measurements": {}, "claims": {}}
+    summary: dict[str, Any] = {
+        "runs": {},
+        "measurements": {},
+        "claims": {},
+        "claims_remedied": {},
+    }
     for mode in MODES:
         meas: dict[str, Any] = {}
-        ids = {**PAPER_IDS, "ctc": BASELINE_IDS["ctc"]}
+        ids = {**PAPER_IDS, "anftsmc_remedied": REMEDIED_ID, "ctc": BASELINE_IDS["ctc"]}
         for key, sid in ids.items():
             if progress:
                 progress(f"{sid} ({mode})")
             res = simulate(load_scenario(sid, _mode_overrides(mode)))
             zero = None
-            if key == "anftsmc":
+            if key.startswith("anftsmc"):
                 zero = simulate(
                     load_scenario(
                         sid,
@@ -59,8 +70,10 @@ def run_paper(
             meas[key] = measure(res, zero)
         summary["measurements"][mode] = meas
         sc = results[f"{PAPER_IDS['nftsmc']}/{mode}"].scenario
-        summary["claims"][mode] = evaluate_claims(
-            meas, thr, sc.simulation.t_end, sc.metrics.late_window
+        t_end, late = sc.simulation.t_end, sc.metrics.late_window
+        summary["claims"][mode] = evaluate_claims(meas, thr, t_end, late)
+        summary["claims_remedied"][mode] = evaluate_claims(
+            {**meas, "anftsmc": meas["anftsmc_remedied"]}, thr, t_end, late
         )
     for key, sid in BASELINE_IDS.items():
         if key == "ctc":
@@ -75,6 +88,7 @@ def run_paper(
         for name, sid in (
             ("NFTSMC", PAPER_IDS["nftsmc"]),
             ("ANFTSMC", PAPER_IDS["anftsmc"]),
+            ("ANFTSMC, remedied", REMEDIED_ID),
             ("PD + gravity", BASELINE_IDS["pd"]),
             ("computed torque", BASELINE_IDS["ctc"]),
             ("SMC, boundary layer", BASELINE_IDS["smc"]),
@@ -136,7 +150,8 @@ def reproduce(
         traces = st.pop("_traces")
         summary["study"] = st
     summary["defaults"] = {
-        sid: load_scenario(sid).to_dict() for sid in (*PAPER_IDS.values(), *BASELINE_IDS.values())
+        sid: load_scenario(sid).to_dict()
+        for sid in (*PAPER_IDS.values(), REMEDIED_ID, *BASELINE_IDS.values())
     }
     write_json(out / "summary.json", summary)
     if figures:

@@ -1,6 +1,7 @@
-"""The study of the parameters the paper left out (SPEC 5): K, a, gamma_j, cj_hat(0), the
-control period, the integrator and controller mode, and the drift of the literal adaptive law
-with the remedies that stop it.
+"""The study of the parameters the paper left out (``docs/parameters.md``): K, a, gamma_j,
+cj_hat(0), the control period, the integrator and controller mode, the drift of the literal
+adaptive law with the remedies that stop it, and the remedies of ``paper-anftsmc-remedied-v1``
+(``docs/model.md`` §5).
 
 Every entry varies one thing of a ``paper-*-v1`` scenario on both arms and records the numbers
 the defaults were chosen on: settling times, late RMS errors, late chattering and, for ANFTSMC,
@@ -13,6 +14,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from teleopsim.reproduce.run import REMEDIED_ID
 from teleopsim.sim.result import SimulationResult
 from teleopsim.sim.scenario import Scenario, load_scenario
 from teleopsim.sim.simulate import simulate
@@ -106,9 +108,36 @@ STUDY_AXES: tuple[StudyAxis, ...] = (
         }[v],
         "rk4/zoh",
     ),
+    StudyAxis(
+        "boundary_layer",
+        "remedied law: boundary layer b",
+        (REMEDIED_ID,),
+        (0.0005, 0.001, 0.002),
+        lambda v: _both("boundary_layer", v),
+        0.001,
+        "at 0.0005 the gain c0_hat / b is too stiff for Tc = 1 ms and the slave chatters; "
+        "0.002 doubles the late error",
+    ),
+    StudyAxis(
+        "c_max",
+        "remedied law: projection bound c_max",
+        (REMEDIED_ID,),
+        (20.0, 40.0),
+        lambda v: _both("c_max", v),
+        20.0,
+        "at 40 the slave's c0_hat reaches the bound and the slave chatters",
+    ),
+    StudyAxis(
+        "dead_zone",
+        "remedied law: dead zone",
+        (REMEDIED_ID,),
+        (0.0, 0.0005),
+        lambda v: _both("dead_zone", v),
+        0.0005,
+    ),
 )
 
-#: The drift study: the literal law over a long horizon, then each remedy of SPEC 5.
+#: The drift study: the literal law over a long horizon, then each remedy of docs/model.md §5.
 DRIFT_HORIZON = 60.0
 DRIFT_CASES: tuple[tuple[str, dict[str, Any]], ...] = (
     ("literal, Tc = 1 ms", {}),
