@@ -170,6 +170,31 @@ def test_report_has_both_law_columns_and_lists_the_choices_left_open(report_dir)
         assert item in choices, item
 
 
+def test_docs_stand_on_their_own():
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    for path in docs:
+        text = path.read_text()
+        assert "SPEC" not in text and "shared/" not in text, path.name
+    model = (ROOT / "docs" / "model.md").read_text()
+    heads = re.findall(r"^## (\d+)\. (.+)$", model, flags=re.M)
+    assert [int(n) for n, _ in heads] == list(range(1, 9))
+    assert [h.split()[0].rstrip(":,") for _, h in heads] == [
+        "System",
+        "Plant",
+        "Uncertainty",
+        "Channel",
+        "Controllers",
+        "Errata",
+        "What",
+        "Metrics",
+    ]
+    errata = model[model.index("## 6.") : model.index("## 7.")]
+    for item in ("M11", "G1", "(9)", "(16)", "(26)", "<=", "`K`", "Sec. III"):
+        assert item in errata, item
+    for item in ("0.1 sin t", "q_m(0)", "sample time", "solver", "horizon"):
+        assert item in model, item
+
+
 def test_scenario_comments_name_only_existing_cli_options():
     parser = cli.build_parser()
     commands = [
