@@ -195,6 +195,20 @@ def test_docs_stand_on_their_own():
         assert item in model, item
 
 
+def test_cli_prints_both_laws_verdicts(report_dir, tmp_path, monkeypatch, capsys):
+    import teleopsim.reproduce.run as run
+
+    summary = json.loads((report_dir / "summary.json").read_text())
+    monkeypatch.setattr(run, "reproduce", lambda out, **kw: summary)
+    assert cli.main(["reproduce", "--out", str(tmp_path), "--no-study"]) == 0
+    out = capsys.readouterr().out
+    held = sum(c["holds"] for c in summary["claims_remedied"]["zoh"])
+    assert f"claims, remedied law (zoh): {held} of " in out
+    row = next(ln for ln in out.splitlines() if ln.endswith("NFTSMC: chattering"))
+    # literal column first, remedied second: the literal law chatters more than NFTSMC
+    assert row.split()[:5] == ["does", "not", "hold", "holds", "ANFTSMC"]
+
+
 def test_scenario_comments_name_only_existing_cli_options():
     parser = cli.build_parser()
     commands = [

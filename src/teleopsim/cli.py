@@ -136,11 +136,15 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     summary = reproduce(out, study=not args.no_study, progress=progress)
     if not args.quiet:
-        for mode in ("zoh", "continuous"):
-            held = sum(c["holds"] for c in summary["claims"][mode])
-            print(f"claims ({mode}): {held} of {len(summary['claims'][mode])} hold")
-        for c in summary["claims"]["zoh"]:
-            print(f"  {'holds        ' if c['holds'] else 'does not hold'}  {c['claim']}")
+        laws = {"claims": "literal law", "claims_remedied": "remedied law"}
+        for key, law in laws.items():
+            for mode in ("zoh", "continuous"):
+                held = sum(c["holds"] for c in summary[key][mode])
+                print(f"claims, {law} ({mode}): {held} of {len(summary[key][mode])} hold")
+        print("  literal law    remedied law   claim (zoh)")
+        for c, r in zip(summary["claims"]["zoh"], summary["claims_remedied"]["zoh"], strict=True):
+            v = ["holds        " if x["holds"] else "does not hold" for x in (c, r)]
+            print(f"  {v[0]}  {v[1]}  {c['claim']}")
         print(f"report: {(out / 'report.html').resolve()}")
         print(f"numbers: {(out / 'summary.json').resolve()}")
     return EXIT_OK

@@ -122,9 +122,9 @@ STUDY_AXES: tuple[StudyAxis, ...] = (
         "c_max",
         "remedied law: projection bounds (c0_max, c1_max, c2_max)",
         (REMEDIED_ID,),
-        ([20.0, 5.0, 6.0], [40.0, 5.0, 6.0]),
-        lambda v: _both("c_max", v),
-        [20.0, 5.0, 6.0],
+        ("20, 5, 6", "40, 5, 6"),
+        lambda v: _both("c_max", [float(x) for x in v.split(",")]),
+        "20, 5, 6",
         "the slave's c0_hat reaches its bound; at c0_max = 40 the gain c0_hat / b is too stiff "
         "for Tc = 1 ms and the slave chatters",
     ),
