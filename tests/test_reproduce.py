@@ -130,6 +130,14 @@ def test_payload_reports_every_exit_and_recovery_is_the_last_entry(report_dir):
     for a, b in exits:
         assert f"{a:.2f}-{b:.2f}" in row["measured"]
     assert row["holds"] is False
+    # an excursion still under way at the end: never recovered, whatever the peak
+    meas = summary["measurements"]["zoh"]
+    open_end = {**n, "payload_exits": [*exits, [19.5, None]], "payload_recovery": None}
+    thr = dataclasses.replace(Thresholds(), payload_peak=1.0, payload_recovery=100.0)
+    rows = {c["id"]: c for c in evaluate_claims({**meas, "nftsmc": open_end}, thr, 20.0, 5.0)}
+    assert "19.50-end" in rows["nftsmc-payload"]["measured"]
+    assert rows["nftsmc-payload"]["holds"] is False
+    assert {c["id"]: c for c in evaluate_claims(meas, thr, 20.0, 5.0)}["nftsmc-payload"]["holds"]
 
 
 def test_remedied_scenario_is_the_literal_one_plus_the_remedies():

@@ -123,7 +123,7 @@ def _excursions(m: dict[str, Any]) -> str:
     exits = m["payload_exits"]
     if not exits:
         return "never leaves the band"
-    spans = ", ".join(f"{a:.2f}-{_fmt(b, spec='.2f')}" for a, b in exits)
+    spans = ", ".join(f"{a:.2f}-{'end' if b is None else format(b, '.2f')}" for a, b in exits)
     rec = m["payload_recovery"]
     tail = "still out at the end" if rec is None else f"last entry {_fmt(rec, 's')} after the step"
     return f"out of the band at {spans} s; {tail}"
