@@ -16,7 +16,7 @@ from teleopsim import cli, load_scenario
 from teleopsim.reproduce.claims import Thresholds, best_lag, evaluate_claims
 from teleopsim.reproduce.report import FIGURE_LIST
 from teleopsim.reproduce.run import REMEDIED_ID, reproduce
-from teleopsim.reproduce.study import StudyAxis, _both, run_study
+from teleopsim.reproduce.study import STUDY_AXES, StudyAxis, _both, run_study
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "src" / "teleopsim" / "scenarios"
@@ -155,6 +155,18 @@ def test_remedied_scenario_is_the_literal_one_plus_the_remedies():
         sc.pop("description")
     # the same gains, plant, channel and payload: only the remedies differ
     assert rem == lit
+
+
+def test_remedy_study_axes_default_to_the_shipped_remedied_scenario():
+    shipped = load_scenario(REMEDIED_ID)
+    axes = {ax.name: ax for ax in STUDY_AXES if ax.bases == (REMEDIED_ID,)}
+    assert sorted(axes) == ["boundary_layer", "c_max", "dead_zone"]
+    for ax in axes.values():
+        # the value marked "default" in the report is the one the scenario ships
+        assert load_scenario(REMEDIED_ID, ax.overrides(ax.default)) == shipped, ax.name
+        for v in ax.values:
+            if v != ax.default:
+                assert load_scenario(REMEDIED_ID, ax.overrides(v)) != shipped, (ax.name, v)
 
 
 def test_report_has_both_law_columns_and_lists_the_choices_left_open(report_dir):

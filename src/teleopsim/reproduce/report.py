@@ -336,8 +336,8 @@ def _defaults_html(summary: dict[str, Any]) -> str:
     rows.append(
         [
             f"drift remedies of {REMEDIED_ID}",
-            f"boundary layer {rem['boundary_layer']:g}, projection c_max {_values(rem['c_max'])}, "
-            f"dead zone {rem['dead_zone']:g}",
+            f"boundary layer {rem['boundary_layer']:g}, projection c_max "
+            f"({_values(rem['c_max'])}), dead zone {rem['dead_zone']:g}",
             "the remedied law; otherwise as paper-anftsmc-v1",
         ]
     )

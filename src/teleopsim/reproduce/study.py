@@ -135,6 +135,8 @@ STUDY_AXES: tuple[StudyAxis, ...] = (
         (0.0, 0.0005),
         lambda v: _both("dead_zone", v),
         0.0005,
+        "changes no number here; over 60 s it divides the slave's residual drift of c1_hat "
+        "and c2_hat by 2 and 4 (docs/model.md §5)",
     ),
 )
 
