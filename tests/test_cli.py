@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import filecmp
 import json
 import math
@@ -111,7 +112,9 @@ def test_run_writes_metrics_and_scenario(csv_run):
         assert len(m["slave"]["adaptive"]["final"]) == 3
     # scenario.toml holds every parameter of the run, overrides included
     saved = load_scenario(out / "scenario.toml")
-    assert saved == load_scenario(sid, {"simulation.t_end": T_END})
+    run = load_scenario(sid, {"simulation.t_end": T_END})
+    changed = f"{run.description} [changed by --set simulation.t_end={T_END}]"
+    assert saved == dataclasses.replace(run, description=changed)
     assert saved.simulation.t_end == T_END
 
 
@@ -131,7 +134,10 @@ def test_rerun_of_saved_scenario_is_bit_identical(csv_run, tmp_path):
     rc = main(["run", str(out / "scenario.toml"), "--out", str(out2), "--no-plots", "--quiet"])
     assert rc == EXIT_OK
     assert filecmp.cmp(out / "timeseries.csv", out2 / "timeseries.csv", shallow=False)
-    assert (out / "scenario.toml").read_text() == (out2 / "scenario.toml").read_text()
+    # the same parameters; only the provenance comment says where each file came from
+    assert tomllib.loads((out / "scenario.toml").read_text()) == tomllib.loads(
+        (out2 / "scenario.toml").read_text()
+    )
     m1, m2 = read_metrics(out / "metrics.json"), read_metrics(out2 / "metrics.json")
     m1.pop("wall_time_loop")
     m2.pop("wall_time_loop")
@@ -142,15 +148,25 @@ def _check_netcdf(xr, sid: str, out: Path, out3: Path) -> None:
     assert not (out3 / "timeseries.csv").exists()
     _, cols = read_csv(out / "timeseries.csv")
     with xr.open_dataset(out3 / "timeseries.nc") as ds:
-        assert set(ds.variables) == set(cols)
         assert ds.sizes["t"] == N_ROWS
-        for k, v in cols.items():
-            assert ds[k].dtype == np.float64, k
-            assert np.array_equal(ds[k].values, v), k
+        assert list(ds.arm.values) == ["master", "slave"]
+        assert list(ds.joint.values) == [1, 2]
+        np.testing.assert_array_equal(ds.t.values, cols["t"])
+        columns = {"q": "q{}{}", "dq": "dq{}{}", "qr": "q{}d{}", "dqr": "dq{}d{}"}
+        columns |= {"u": "u{}{}", "s": "s{}{}"}
+        for var, pattern in columns.items():
+            assert ds[var].dims == ("arm", "t", "joint")
+            assert ds[var].dtype == np.float64
+            for arm, tag in (("master", "m"), ("slave", "s")):
+                for j in (1, 2):
+                    col = pattern.format(tag, j)
+                    assert np.array_equal(ds[var].sel(arm=arm, joint=j).values, cols[col]), col
+        np.testing.assert_array_equal(ds.delay.values, cols["delay"])
+        np.testing.assert_array_equal(ds.mass.sel(arm="slave", mass_name="m2"), cols["masss2"])
         assert ds.attrs["status"] == "ok"
         assert ds.attrs["scenario"] == sid
         toml_text = ds.attrs["scenario_toml"]
-    assert toml_text == (out / "scenario.toml").read_text()
+    assert tomllib.loads(toml_text) == tomllib.loads((out / "scenario.toml").read_text())
     assert read_metrics(out3 / "metrics.json")["status"] == "ok"
 
 
@@ -521,3 +537,163 @@ def test_console_main_freezes_the_collector_only_on_the_way_out():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert all(sid in p.stdout for sid in IDS)
+
+
+# ----------------------------------------------------------------------------- newcomer issues
+def test_netcdf_without_xarray_is_refused_before_running(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "xarray", None)  # makes 'import xarray' fail
+    out = tmp_path / "nc"
+    argv = ["run", NF, "--out", str(out), *SHORT, "--no-plots", "--format", "netcdf"]
+    assert main(argv) == EXIT_INPUT
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith("error: --format: needs xarray, from the 'io' extra")
+    assert "pip install 'teleopsim[io]'" in line and line.endswith("got 'netcdf'")
+    assert not out.exists()  # nothing ran, nothing was written
+
+
+def test_scenario_toml_records_the_overrides(tmp_path):
+    out = tmp_path / "o"
+    sets = ["--set", "slave.controller.K=3", "--set", "simulation.t_end=0.5"]
+    assert main(["run", NF, "--out", str(out), *sets, "--no-plots", "--quiet"]) == EXIT_OK
+    text = (out / "scenario.toml").read_text()
+    comments = [line for line in text.splitlines() if line.startswith("#")]
+    assert comments == [
+        f"# resolved from {NF}",
+        "# with the overrides (--set):",
+        "#   slave.controller.K = 3",
+        "#   simulation.t_end = 0.5",
+    ]
+    data = tomllib.loads(text)
+    original = load_scenario(NF).description
+    assert data["description"] == (
+        f"{original} [changed by --set slave.controller.K=3, simulation.t_end=0.5]"
+    )
+    assert data["slave"]["controller"]["K"] == 3
+    # without overrides the description is the scenario's own
+    plain = tmp_path / "p"
+    assert main(["run", NF, "--out", str(plain), *SHORT, "--no-plots", "--quiet"]) == EXIT_OK
+    assert load_scenario(plain / "scenario.toml").description.endswith(
+        f"[changed by --set simulation.t_end={T_END}]"
+    )
+    again = tmp_path / "again"
+    argv = ["run", str(plain / "scenario.toml"), "--out", str(again), "--no-plots", "--quiet"]
+    assert main(argv) == EXIT_OK
+    assert "# with the overrides" not in (again / "scenario.toml").read_text()
+    # an explicit description is taken as given
+    mine = tmp_path / "mine"
+    sets = ["--set", "description=mine", *SHORT]
+    assert main(["run", NF, "--out", str(mine), *sets, "--no-plots", "--quiet"]) == EXIT_OK
+    assert load_scenario(mine / "scenario.toml").description == "mine"
+
+
+def test_summary_labels_settling_and_the_late_window(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", NF, "--out", str(out), "--set", "simulation.t_end=8", "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    m = read_metrics(out / "metrics.json")
+    assert m["slave"]["tracking"]["settling_time"] is None  # the slave needs ~15 s
+    assert "never" not in text
+    assert "slave  nftsmc   settling into 0.01 rad: not reached;" in text
+    assert f"settling into 0.01 rad: {m['master']['tracking']['settling_time']:.4g} s;" in text
+    # the chattering printed is the late window's (as in README and report), and says so
+    late = f"chattering {m['slave']['chattering_late']:.4g} N m/s"
+    assert late in text
+    assert m["slave"]["chattering_late"] != m["slave"]["chattering"]
+    assert text.count("late window 3-8 s") == 3
+
+
+def _flat_keys(data: dict, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for k, v in data.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out |= _flat_keys(v, f"{key}.")
+        elif k == "payload":
+            out.add(key)
+            for i, entry in enumerate(v):
+                out |= _flat_keys(entry, f"payload.{i}.")
+        else:
+            out.add(key)
+    return out
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [
+        [],
+        ["slave.controller.kind=smc", "master.controller.kind=pd", "channel.delay.kind=sinusoid"],
+        [
+            "master.controller.kind=ctc",
+            "slave.uncertainty.kind=random",
+            "channel.delay.kind=constant",
+        ],
+        ["slave.controller.kind=nftsmc", "master.uncertainty.kind=none", "slave.q0=[0.5, 0.25]"],
+        ["channel.delay.kind=piecewise_linear", "slave.uncertainty.kind=constant"],
+    ],
+)
+def test_keys_lists_every_key_with_its_value(capsys, sets):
+    argv = ["keys", "paper-anftsmc-v1"]
+    for item in sets:
+        argv += ["--set", item]
+    assert main(argv) == EXIT_OK
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["key", "value", "unit", "allowed"]
+    rows = {line.split()[0]: line for line in lines[1:-1]}
+    from teleopsim.sim.scenario import parse_value
+
+    overrides = {k: parse_value(v) for k, _, v in (i.partition("=") for i in sets)}
+    sc = load_scenario("paper-anftsmc-v1", overrides)
+    assert _flat_keys(sc.to_dict()) <= set(rows)
+    extra = set(rows) - _flat_keys(sc.to_dict())
+    assert extra <= {"master.model.preset", "slave.model.preset", "channel.delay.file"}
+    # the value column holds the scenario's value, the unit and range are there
+    assert rows["simulation.t_end"].split()[1:4] == ["20.0", "s", ">"]
+    assert "s-1" in rows["simulation.max_joint_speed"]
+    q0 = rows["slave.q0"]
+    assert str(list(sc.slave.q0)) in q0 and "rad" in q0 and "one per joint" in q0
+    assert "'pd', 'nftsmc', 'anftsmc', 'ctc', 'smc'" in rows["slave.controller.kind"]
+
+
+def test_keys_without_a_scenario_and_with_bad_input(capsys):
+    assert main(["keys"]) == EXIT_OK
+    out = capsys.readouterr().out
+    assert re.search(r"^slave\.controller\.kind\s+\"anftsmc\"", out, re.M)
+    assert re.search(r"^master\.model\.m1\s+4\.0\s+kg\s+> 0", out, re.M)
+    assert main(["keys", NF, "--set", "slave.controller.alpha=3"]) == EXIT_INPUT
+    line = one_error_line(capsys.readouterr().err)
+    assert line == "error: slave.controller.alpha: must lie in (1, 2), got 3"
+
+
+def _subparsers(parser) -> dict:
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    raise AssertionError("no subcommands")
+
+
+def test_every_help_shows_the_defaults():
+    from argparse import SUPPRESS
+
+    from teleopsim.cli import build_parser
+
+    parser = build_parser()
+    commands = _subparsers(parser)
+    assert {"run", "keys", "reproduce", "sweep", "tune", "sweep-report"} <= set(commands)
+    checked = 0
+    for name, sub in commands.items():
+        text = " ".join(sub.format_help().split())
+        for action in sub._actions:
+            if action.default is None or action.default is False or action.default == SUPPRESS:
+                continue
+            assert "default" in action.help, (name, action.dest)
+            if "%(default)s" in action.help:
+                assert f"(default: {action.default})" in text or (
+                    f"default: {action.default}" in text
+                ), (name, action.dest)
+                checked += 1
+    assert checked >= 8
+    reproduce_help = " ".join(commands["reproduce"].format_help().split())
+    assert "output directory (default: runs/reproduce)" in reproduce_help
+    assert "seed of the search (default: 0)" in " ".join(commands["tune"].format_help().split())

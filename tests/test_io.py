@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -156,3 +157,70 @@ def test_fast_writer_does_not_import_pandas(tmp_path):
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "[]"
     assert (tmp_path / "x.csv").read_text() == "a\n0.0\n1e-07\n0.5\n"
+
+
+# --------------------------------------------------------------------- NetCDF and extras
+@pytest.fixture(scope="module")
+def mixed_run():
+    """Master under PD (no estimates, s in rad/s), slave under ANFTSMC."""
+    overrides = {"simulation.t_end": 0.3, "master.controller.kind": "pd"}
+    return simulate(load_scenario("paper-anftsmc-v1", overrides))
+
+
+@pytest.mark.parametrize("engine", ["h5netcdf", "scipy"])
+def test_netcdf_has_arm_and_joint_dimensions_and_cf_attributes(
+    mixed_run, tmp_path, monkeypatch, engine
+):
+    xr = pytest.importorskip("xarray")
+    if engine == "scipy":
+        monkeypatch.setitem(sys.modules, "h5netcdf", None)  # NetCDF3 through SciPy
+    else:
+        pytest.importorskip("h5netcdf")
+    res = mixed_run
+    res.to_netcdf(tmp_path / "r.nc")
+    with xr.open_dataset(tmp_path / "r.nc") as ds:
+        slave = ds.q.sel(arm="slave")
+        assert slave.dims == ("t", "joint")
+        np.testing.assert_array_equal(slave.values, res.q[1])
+        np.testing.assert_array_equal(ds.u.sel(arm="master", joint=2).values, res.u[0, :, 1])
+        np.testing.assert_array_equal(ds.qr.sel(arm="slave").values, res.qr[1])
+        np.testing.assert_array_equal(ds.mass.sel(arm="slave").values, res.mass[1])
+        assert list(ds.joint.values) == [1, 2]
+        assert list(ds.mass_name.values) == ["m1", "m2"]
+        assert ds.attrs["Conventions"].startswith("CF-")
+        for name, var in ds.variables.items():
+            assert var.attrs.get("long_name"), name
+            if var.dtype.kind in "fiu":
+                assert "units" in var.attrs, name
+        units = {k: ds[k].attrs["units"] for k in ("t", "delay", "q", "dq", "u", "mass")}
+        assert units == {
+            "t": "s",
+            "delay": "s",
+            "q": "rad",
+            "dq": "rad s-1",
+            "u": "N m",
+            "mass": "kg",
+        }
+        # estimates of the adaptive slave; NaN for the PD master, which has none
+        np.testing.assert_array_equal(ds.c0_hat.sel(arm="slave").values, res.chat[1, :, 0])
+        assert np.isnan(ds.c2_hat.sel(arm="master").values).all()
+        assert ds.c0_hat.attrs["units"] == "rad s-2"
+
+
+def test_missing_extras_name_the_extra(mixed_run, monkeypatch):
+    from teleopsim import simulate_batch
+
+    batch = simulate_batch([mixed_run.scenario])
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    monkeypatch.setitem(sys.modules, "xarray", None)
+    for call, module in (
+        (mixed_run.to_dataframe, "pandas"),
+        (batch.to_dataframe, "pandas"),
+        (mixed_run.to_dataset, "xarray"),
+    ):
+        with pytest.raises(ModuleNotFoundError) as info:
+            call()
+        msg = str(info.value)
+        assert msg.startswith("to_data")
+        assert f"needs {module}, from the 'io' extra (pip install 'teleopsim[io]')" in msg
+        assert info.value.name == module

@@ -2,6 +2,7 @@
 
     teleopsim run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--format csv|netcdf|mat]
     teleopsim scenarios
+    teleopsim keys [SCENARIO] [--set KEY=VALUE ...]
     teleopsim validate FILE [--set KEY=VALUE ...]
     teleopsim reproduce [--out DIR] [--no-study]
     teleopsim sweeps | sweep FILE | sweep-report DIR | tune SCENARIO   (teleopsim.sweeps.cli)
@@ -14,6 +15,7 @@ value), 3 a run that diverged (its partial results are still written), 1 anythin
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import sys
 import time
@@ -43,23 +45,45 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
     return out
 
 
-def _fmt(x: Any, spec: str = ".4g") -> str:
-    return "never" if x is None else format(x, spec)
-
-
 def _summary(res: Any) -> list[str]:
+    """The run's key numbers, each labelled with its window (the late one of the README)."""
     m = res.metrics
+    t_end = m["t_end"]
+    late = f"late window {max(t_end - m['late_window'], 0.0):g}-{t_end:g} s"
     lines = []
     for arm in ("master", "slave"):
         tr = m[arm]["tracking"]
+        ts = tr["settling_time"]
+        settled = "not reached" if ts is None else f"{ts:.4g} s"
         lines.append(
-            f"  {arm:6s} {m[arm]['controller']:8s} settling {_fmt(tr['settling_time'])} s, "
-            f"late RMS error {_fmt(tr['late']['rms'], '.3e')} rad, "
-            f"chattering {_fmt(m[arm]['chattering'], '.4g')} N m/s"
+            f"  {arm:6s} {m[arm]['controller']:8s} settling into {m['settling_band']:g} rad: "
+            f"{settled}; {late}: RMS error {tr['late']['rms']:.3e} rad, "
+            f"chattering {m[arm]['chattering_late']:.4g} N m/s"
         )
     mm = m["mismatch"]["late"]
-    lines.append(f"  master-slave mismatch q_m - q_s: late RMS {_fmt(mm['rms'], '.3e')} rad")
+    lines.append(f"  master-slave mismatch q_m - q_s, {late}: RMS {mm['rms']:.3e} rad")
     return lines
+
+
+def _with_provenance(sc: Any, overrides: dict[str, Any]) -> Any:
+    """``sc`` with its description marked as changed by the ``--set`` overrides (if any)."""
+    if not overrides or "description" in overrides:
+        return sc
+    from teleopsim.sim.keys import toml_value
+
+    sets = ", ".join(f"{k}={toml_value(v)}" for k, v in overrides.items())
+    return dataclasses.replace(sc, description=f"{sc.description} [changed by --set {sets}]")
+
+
+def _resolved_toml(sc: Any, source: str, overrides: dict[str, Any]) -> str:
+    """The ``scenario.toml`` of a run: every parameter, after a comment saying where from."""
+    from teleopsim.sim.keys import toml_value
+
+    head = [f"# resolved from {source}"]
+    if overrides:
+        head.append("# with the overrides (--set):")
+        head += [f"#   {k} = {toml_value(v)}" for k, v in overrides.items()]
+    return "\n".join(head) + "\n" + sc.to_toml()
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -68,7 +92,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from teleopsim.sim.scenario import load_scenario
     from teleopsim.sim.simulate import simulate
 
-    sc = load_scenario(args.scenario, _parse_sets(args.set))
+    overrides = _parse_sets(args.set)
+    sc = _with_provenance(load_scenario(args.scenario, overrides), overrides)
+    if args.format == "netcdf":  # before the run, not after it
+        from teleopsim.io import extra_hint, require
+
+        try:
+            require("xarray", "--format netcdf")
+        except ModuleNotFoundError:
+            raise ParameterError("--format", extra_hint("xarray"), args.format) from None
     out = Path(args.out) if args.out else Path("runs") / sc.id
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -77,7 +109,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         # this process ends after the command: the ~10^5 objects Numba has built so far are
         # left out of the collector's full passes while the figures are drawn (~0.1 s less)
         gc.freeze()
-    (out / "scenario.toml").write_text(sc.to_toml())
+    (out / "scenario.toml").write_text(_resolved_toml(sc, args.scenario, overrides))
     if args.format == "csv":
         res.to_csv(out / "timeseries.csv")
     elif args.format == "netcdf":
@@ -114,6 +146,30 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_keys(args: argparse.Namespace) -> int:
+    """List every key a scenario accepts: current value, unit and allowed values."""
+    from teleopsim.sim.keys import scenario_keys
+    from teleopsim.sim.scenario import load_scenario, scenario_from_dict
+
+    overrides = _parse_sets(args.set)
+    if args.scenario is None:
+        from teleopsim.sim.scenario import apply_overrides
+
+        sc = scenario_from_dict(apply_overrides({}, overrides))
+    else:
+        sc = load_scenario(args.scenario, overrides)
+    rows = [(k.key, k.value, k.unit, k.allowed) for k in scenario_keys(sc)]
+    head = ("key", "value", "unit", "allowed")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(3)]
+    for r in [head, *rows]:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) + "  " + r[3])
+    print(
+        "(keys of another kind: teleopsim keys SCENARIO --set slave.controller.kind=smc; "
+        "units: s-2 is 1/s^2)"
+    )
+    return EXIT_OK
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check a scenario file without running it."""
     from teleopsim.sim.scenario import load_scenario
@@ -146,9 +202,24 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose every option with a default says it in ``--help``.
+
+    Subcommands' parsers are of this class too: ``add_subparsers`` uses the parent's class.
+    """
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        shown = not any(action.default is v for v in (None, False, argparse.SUPPRESS))
+        if shown and action.help != argparse.SUPPRESS and "default" not in (action.help or ""):
+            shown_help = f"{action.help} (default: %(default)s)" if action.help else None
+            action.help = shown_help or "default: %(default)s"
+        return action
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``teleopsim`` command."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="teleopsim",
         description="Simulate robust controllers of delayed master-slave manipulators.",
     )
@@ -168,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--format",
         choices=("csv", "netcdf", "mat"),
         default="csv",
-        help="time-series file format (default csv)",
+        help="time-series file format",
     )
     r.add_argument("--no-plots", action="store_true", help="do not write figures")
     r.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -176,6 +247,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
+
+    k = sub.add_parser("keys", help="list every key a scenario accepts: value, unit, range")
+    k.add_argument(
+        "scenario", nargs="?", help="built-in id or scenario file (default: every key's default)"
+    )
+    k.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
+    k.set_defaults(func=cmd_keys)
 
     v = sub.add_parser("validate", help="check a scenario file")
     v.add_argument("file", help="scenario file (or built-in id)")

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -12,7 +14,45 @@ import numpy as np
 if TYPE_CHECKING:
     from teleopsim.sim.result import SimulationResult
 
-__all__ = ["read_csv", "write_csv", "write_json", "write_mat", "write_netcdf"]
+__all__ = [
+    "extra_hint",
+    "read_csv",
+    "require",
+    "write_csv",
+    "write_json",
+    "write_mat",
+    "write_netcdf",
+]
+
+_EXTRA_OF = {"pandas": "io", "xarray": "io"}  # optional module -> the extra that installs it
+
+
+def extra_hint(module: str) -> str:
+    """What to install for the optional ``module``, e.g. ``"needs xarray: pip install ..."``."""
+    extra = _EXTRA_OF[module]
+    return f"needs {module}, from the {extra!r} extra (pip install 'teleopsim[{extra}]')"
+
+
+def require(module: str, what: str) -> ModuleType:
+    """Import the optional ``module``, or say which extra provides it.
+
+    Parameters
+    ----------
+    module : str
+        ``"pandas"`` or ``"xarray"``.
+    what : str
+        The feature that needs it, named in the error (e.g. ``"to_dataframe()"``).
+
+    Raises
+    ------
+    ModuleNotFoundError
+        If ``module`` cannot be imported; the message names ``what``, the module, the extra
+        and the ``pip install`` command.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as err:
+        raise ModuleNotFoundError(f"{what} {extra_hint(module)}: {err}", name=module) from None
 
 
 def write_csv(path: str | Path, cols: dict[str, np.ndarray]) -> None:

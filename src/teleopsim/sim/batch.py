@@ -229,8 +229,9 @@ class BatchResult:
 
     def to_dataframe(self) -> pd.DataFrame:
         """:meth:`to_dict` as a pandas DataFrame (needs the ``io`` extra)."""
-        import pandas as pd
+        from teleopsim.io import require
 
+        pd = require("pandas", "to_dataframe()")
         return pd.DataFrame(self.to_dict())
 
     def result(self, i: int) -> SimulationResult:

@@ -23,6 +23,11 @@ __all__ = ["ARMS", "ARM_TAGS", "SimulationDiverged", "SimulationResult"]
 ARMS = ("master", "slave")
 ARM_TAGS = {"master": "m", "slave": "s"}
 
+_SURFACE_IN_RAD = ("nftsmc", "anftsmc")  # s of (6) is in rad; s = e2 + lam e1 in rad/s
+_REF_NAME = "reference position (master: q_md, slave: delayed q_sd)"
+# rho = c0_hat + c1_hat ||q|| + c2_hat ||q'||^2 is an acceleration (rad/s^2), eq. (16)
+_ESTIMATE_UNITS = {"c0_hat": "rad s-2", "c1_hat": "s-2", "c2_hat": "rad-1"}
+
 
 class SimulationDiverged(RuntimeError):
     """Raised by ``simulate(..., raise_on_failure=True)`` for a diverged run."""
@@ -222,20 +227,78 @@ class SimulationResult:
 
     def to_dataframe(self) -> pd.DataFrame:
         """The :meth:`columns` as a pandas DataFrame (needs the ``io`` extra)."""
-        import pandas as pd
+        from teleopsim.io import require
 
+        pd = require("pandas", "to_dataframe()")
         return pd.DataFrame(self.columns())
 
     def to_dataset(self) -> xr.Dataset:
-        """The signals as an xarray Dataset on the ``t`` coordinate (needs the ``io`` extra)."""
-        import xarray as xr
+        """The signals as a labelled xarray Dataset (needs the ``io`` extra).
 
-        cols = self.columns()
-        t = cols.pop("t")
-        ds = xr.Dataset({k: ("t", v) for k, v in cols.items()}, coords={"t": ("t", t)})
-        ds["t"].attrs["units"] = "s"
+        Dimensions ``arm`` (``"master"``, ``"slave"``), ``t`` (s) and ``joint`` (1, 2, ...);
+        variables ``q, dq, qr, dqr, u, s`` on ``(arm, t, joint)``, ``mass`` on
+        ``(arm, t, mass_name)``, ``delay`` on ``t`` and, if an arm is adaptive, its estimates
+        (``c0_hat`` ...) on ``(arm, t)`` (NaN for an arm without them). Every variable has
+        CF ``units`` and ``long_name`` attributes, so that ``ds.q.sel(arm="slave", joint=1)``
+        is the slave's first joint in rad.
+        """
+        from teleopsim.io import require
+
+        xr = require("xarray", "to_dataset()")
+        arm_joint = ("arm", "t", "joint")
+        kinds = {self.scenario.arm(arm).controller.kind for arm in ARMS}
+        s_units = {"rad" if k in _SURFACE_IN_RAD else "rad s-1" for k in kinds}
+        data: dict[str, Any] = {
+            "delay": ("t", self.delay, {"units": "s", "long_name": "communication delay T(t)"}),
+            "q": (arm_joint, self.q, {"units": "rad", "long_name": "joint position"}),
+            "dq": (arm_joint, self.dq, {"units": "rad s-1", "long_name": "joint velocity"}),
+            "qr": (arm_joint, self.qr, {"units": "rad", "long_name": _REF_NAME}),
+            "dqr": (arm_joint, self.dqr, {"units": "rad s-1", "long_name": _REF_NAME + " rate"}),
+            "u": (arm_joint, self.u, {"units": "N m", "long_name": "control torque"}),
+            "s": (
+                arm_joint,
+                self.s,
+                {
+                    "units": s_units.pop() if len(s_units) == 1 else "1",
+                    "long_name": "sliding variable",
+                },
+            ),
+            "mass": (
+                ("arm", "t", "mass_name"),
+                self.mass,
+                {"units": "kg", "long_name": "true mass, payload included"},
+            ),
+        }
+        names = dict.fromkeys(
+            n for arm in ARMS for n in self.scenario.arm(arm).controller.state_names
+        )
+        for name in names:
+            est = np.full(self.chat.shape[:2], np.nan)
+            for a, arm in enumerate(ARMS):
+                own = self.scenario.arm(arm).controller.state_names
+                if name in own:
+                    est[a] = self.chat[a, :, own.index(name)]
+            attrs = {"units": _ESTIMATE_UNITS.get(name, "1"), "long_name": f"estimate {name}"}
+            data[name] = (("arm", "t"), est, attrs)
+        coords = {
+            "arm": ("arm", list(ARMS), {"long_name": "arm"}),
+            "t": ("t", self.t, {"units": "s", "long_name": "time", "standard_name": "time"}),
+            "joint": (
+                "joint",
+                np.arange(1, self.q.shape[2] + 1),
+                {"units": "1", "long_name": "joint number"},
+            ),
+            "mass_name": (
+                "mass_name",
+                list(self.scenario.master.model.mass_names),
+                {"long_name": "model mass parameter"},
+            ),
+        }
+        ds = xr.Dataset(data, coords=coords)
         ds.attrs.update(
             {
+                "Conventions": "CF-1.8",
+                "title": f"teleopsim run of {self.scenario.id}",
                 "scenario": self.scenario.id,
                 "status": self.status,
                 "message": self.message,
