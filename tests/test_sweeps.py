@@ -522,7 +522,8 @@ def test_timeseries_of_chosen_runs(small_file, tmp_path):
     ds = xr.open_dataset(out / "timeseries" / "run-000004.nc")
     assert ds.sizes["t"] == 501 and ds.attrs["status"] == "ok"
     spec = load_sweep(small_file)
-    assert float(ds["masss2"][0]) == pytest.approx(spec.run(4).params["slave.model.m2"])
+    slave_m2 = ds["mass"].sel(arm="slave", mass_name="m2")
+    assert float(slave_m2[0]) == pytest.approx(spec.run(4).params["slave.model.m2"])
     ds.close()
     with pytest.raises(ParameterError, match="--timeseries"):
         parse_run_selection("3-99", 6)
