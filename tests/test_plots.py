@@ -99,6 +99,35 @@ def test_save_figures_writes_every_figure(anftsmc: ts.SimulationResult, tmp_path
         _check_png(p)
 
 
+def test_saved_figures_are_150_dpi_by_default(anftsmc: ts.SimulationResult, tmp_path: Path) -> None:
+    from PIL import Image
+
+    from teleopsim.sweeps.report import write_report
+
+    paths = plots.save_figures(anftsmc, tmp_path)
+    for p in paths:
+        with Image.open(p) as img:
+            assert img.info["dpi"] == pytest.approx((150, 150), abs=0.05), p.name
+            assert img.size[0] == 7 * 150, p.name  # the figures are 7 in wide
+    # the sweep report and the reproduce report draw at the same resolution
+    import inspect
+
+    assert inspect.signature(write_report).parameters["dpi"].default == plots.DPI == 150
+
+
+def test_heatmap_labels_tell_close_cells_apart() -> None:
+    panels = {
+        "settling (s)": np.array([[2.97, 3.03], [3.0, np.nan]]),
+        "rms (rad)": np.array([[1.2e-3, 1.3e-3], [5.0e-3, 2.0e-2]]),
+        "same": np.array([[3.0, 3.0], [3.0, 3.0]]),
+    }
+    h = plots.plot_sweep_heatmaps(panels, ["a", "b"], ["c", "d"], x_name="x", y_name="y")
+    labels = [[t.get_text() for t in a.texts] for a in h.axes.flat[:3]]
+    assert labels[0] == ["2.97", "3.03", "3", "n/a"]
+    assert labels[1] == ["1.2e-3", "1.3e-3", "5e-3", "0.02"]  # two digits suffice
+    assert labels[2] == ["3"] * 4
+
+
 def test_save_figures_formats_and_dpi(nftsmc: ts.SimulationResult, tmp_path: Path) -> None:
     paths = plots.save_figures(nftsmc, tmp_path, formats=("png", "svg"), dpi=50)
     names = [p.name for p in paths]

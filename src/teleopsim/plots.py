@@ -53,6 +53,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ARM_COLORS",
+    "DPI",
     "MAX_POINTS",
     "PlotHandles",
     "decimate",
@@ -85,6 +86,9 @@ _TAGS = {"master": "m", "slave": "s"}
 
 #: Default upper bound on the points drawn per line (see the module docstring).
 MAX_POINTS = 4000
+
+#: Resolution of the PNG files teleopsim writes: legends and tick labels of ~7 pt stay legible.
+DPI = 150
 
 #: Width of a figure (in), a two-column journal figure.
 _WIDTH = 7.0
@@ -1050,7 +1054,7 @@ def save_figures(
     res: SimulationResult,
     outdir: str | Path,
     formats: Sequence[str] = ("png",),
-    dpi: float = 110,
+    dpi: float = DPI,
     *,
     log_errors: bool = True,
     max_points: int = MAX_POINTS,
@@ -1070,7 +1074,7 @@ def save_figures(
     formats : sequence of str
         File extensions matplotlib can write (``"png"``, ``"pdf"``, ``"svg"``, ...).
     dpi : float
-        Resolution of raster formats (dots per inch), > 0.
+        Resolution of raster formats (dots per inch), > 0; :data:`DPI` by default.
     log_errors : bool
         Draw ``errors`` with a logarithmic ``|e|`` axis (the default: finite-time convergence
         and the settling band are then visible next to the initial error of several rad).
@@ -1478,10 +1482,11 @@ def plot_sweep_heatmaps(
             a.set_ylabel(y_name)
             a.set_title(name)
             if annotate:
+                digits = _distinct_digits(v)
                 for i in range(ny):
                     for j in range(nx):
                         finite_ij = bool(np.isfinite(v[i, j]))
-                        text = _compact(float(v[i, j])) if finite_ij else "n/a"
+                        text = _compact(float(v[i, j]), digits) if finite_ij else "n/a"
                         # dark text on the light end of the colour map, light text elsewhere
                         light = finite_ij and im.norm(v[i, j]) > 0.6
                         color = "black" if light or not finite_ij else "white"
@@ -1493,12 +1498,26 @@ def plot_sweep_heatmaps(
     return PlotHandles(fig, axes, {})
 
 
-def _compact(x: float) -> str:
-    """A short cell label: two digits, ``6.1e4`` rather than ``6.1e+04``."""
+def _compact(x: float, digits: int = 2) -> str:
+    """A short cell label: ``digits`` significant digits, ``6.1e4`` rather than ``6.1e+04``."""
     if x == 0 or 0.01 <= abs(x) < 1000:
-        return f"{x:.2g}"
-    mant, exp = f"{x:.1e}".split("e")
+        return f"{x:.{digits}g}"
+    mant, exp = f"{x:.{digits - 1}e}".split("e")
     return f"{mant.rstrip('0').rstrip('.')}e{int(exp)}"
+
+
+def _distinct_digits(values: np.ndarray, fewest: int = 2, most: int = 6) -> int:
+    """The fewest significant digits (``fewest`` to ``most``) that tell the cells apart.
+
+    Cells whose values differ in their first ``most`` digits get different labels: the
+    settling times 2.97 s and 3.03 s are ``2.97`` and ``3.03``, not ``3`` and ``3``.
+    """
+    finite = np.unique(values[np.isfinite(values)]).tolist()
+    n_distinct = len({_compact(x, most) for x in finite})
+    for digits in range(fewest, most):
+        if len({_compact(x, digits) for x in finite}) == n_distinct:
+            return digits
+    return most
 
 
 def _sweep_cmap(name: str) -> Any:

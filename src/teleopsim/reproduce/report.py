@@ -47,8 +47,10 @@ def _fig_paths(outdir: Path, stem: str) -> tuple[Path, Path]:
 
 
 def _save(fig: Any, figdir: Path, stem: str, written: dict[str, Path]) -> None:
+    from teleopsim.plots import DPI
+
     png, pdf = _fig_paths(figdir, stem)
-    fig.savefig(png, dpi=110)
+    fig.savefig(png, dpi=DPI)
     fig.savefig(pdf)
     written[stem] = png
 

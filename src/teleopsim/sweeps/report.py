@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from teleopsim import plots
 from teleopsim._errors import ParameterError
 from teleopsim.sweeps.spec import BASE_KEY, _column_value
 from teleopsim.sweeps.store import SweepStore, read_table
@@ -121,7 +122,7 @@ def write_report(
     out: str | Path | None = None,
     *,
     kind: str = "box",
-    dpi: float = 110,
+    dpi: float = plots.DPI,
 ) -> Path:
     """Draw the report of the sweep in ``sweep_dir``; return the path of ``index.html``.
 
@@ -134,14 +135,13 @@ def write_report(
     kind : {"box", "violin"}
         Style of the distributions.
     dpi : float
-        Resolution of the PNG files.
+        Resolution of the PNG files (:data:`teleopsim.plots.DPI` by default).
 
     Raises
     ------
     ParameterError
         If ``sweep_dir`` is not a sweep directory or holds no finished run.
     """
-    from teleopsim import plots
 
     root = Path(sweep_dir)
     meta = SweepStore(root).read_spec()
