@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from teleopsim import ParameterError, load_scenario, simulate
+from teleopsim._cache import COMPILE_NOTE
 from teleopsim.cli import EXIT_DIVERGED, EXIT_INPUT, EXIT_OK, main
 
 IDS = ("paper-anftsmc-v1", "paper-nftsmc-v1")
@@ -58,7 +59,7 @@ def read_metrics(path: Path) -> dict:
 def one_error_line(err: str) -> str:
     """stderr holds exactly one line, starting with ``error: ``, and no traceback."""
     assert "Traceback" not in err
-    lines = err.splitlines()
+    lines = [line for line in err.splitlines() if line != COMPILE_NOTE]  # a cold cache's note
     assert len(lines) == 1, err
     assert lines[0].startswith("error: ")
     return lines[0]
@@ -210,7 +211,7 @@ def test_run_prints_a_summary(tmp_path, capsys):
     )
     assert rc == EXIT_OK
     cap = capsys.readouterr()
-    assert cap.err == ""
+    assert cap.err.replace(COMPILE_NOTE + "\n", "") == ""  # on a cold cache, the note only
     assert f"{NF}: ok" in cap.out
     assert "mismatch" in cap.out
     assert str(tmp_path / "o") in cap.out

@@ -5,13 +5,23 @@ kernel in another file changes, a cached caller (e.g. the batch loop calling the
 loop) would be loaded stale. teleopsim therefore caches into a directory named after a hash
 of all its kernel sources and of the Numba version, so that any change to any kernel gives a
 fresh cache. Setting ``NUMBA_CACHE_DIR`` yourself overrides this.
+
+A cold cache means a compile of ~15 s on the first run: :func:`announce_compile` says so on
+stderr, once per process, instead of leaving the user in front of a silent terminal.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from pathlib import Path
+from typing import Any
+
+#: Printed on stderr (once per process) before a kernel is compiled rather than loaded.
+COMPILE_NOTE = "teleopsim: compiling the simulation kernels, once, about 15 s"
+
+_announced = False
 
 _KERNEL_FILES = (
     "models/_kernels.py",
@@ -50,3 +60,26 @@ def configure_cache() -> None:
     except OSError:  # read-only home: keep Numba's default locations
         return
     numba.config.CACHE_DIR = str(target)
+
+
+def announce_compile(dispatcher: Any) -> None:
+    """Print :data:`COMPILE_NOTE` on stderr if ``dispatcher`` is about to be compiled.
+
+    That is: it has no compiled signature in this process and its on-disk cache index does
+    not exist yet. Printed at most once per process. A dispatcher without an on-disk cache
+    (or a Numba whose cache layout is unknown) prints nothing.
+
+    Parameters
+    ----------
+    dispatcher : numba.core.registry.CPUDispatcher
+        An ``@njit(cache=True)`` function about to be called.
+    """
+    global _announced
+    if _announced or dispatcher.signatures:
+        return
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    index = getattr(cache_file, "_index_path", None)
+    if index is None or os.path.exists(index):
+        return
+    _announced = True
+    print(COMPILE_NOTE, file=sys.stderr, flush=True)

@@ -23,6 +23,7 @@ import numba
 import numpy as np
 from numba import get_thread_id, njit, prange
 
+from teleopsim._cache import announce_compile
 from teleopsim._errors import ParameterError
 from teleopsim.sim import _kernel, _metrics
 from teleopsim.sim.scenario import Scenario
@@ -368,6 +369,7 @@ def simulate_batch(
     late_start = np.array([sc.simulation.t_end - sc.metrics.late_window for sc in scenarios])
     previous = numba.get_num_threads()
     numba.set_num_threads(threads or max_threads)
+    announce_compile(_run_batch)
     try:
         _run_batch(
             p0["model_kind"],

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from teleopsim._cache import announce_compile
 from teleopsim.controllers import _kernels as ck
 from teleopsim.sim import _kernel
 from teleopsim.sim.integrators import get_integrator
@@ -142,6 +143,7 @@ def simulate(scenario: Scenario, *, raise_on_failure: bool = False) -> Simulatio
     """
     args = pack(scenario)
     bufs = _buffers(args)
+    announce_compile(_kernel.run_kernel)
     t0 = time.perf_counter()
     status, n_logged, t_fail, fail_arm = _kernel.run_kernel(**args, **bufs)
     wall = time.perf_counter() - t0
