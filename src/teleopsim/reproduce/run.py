@@ -160,7 +160,8 @@ def reproduce(
         from teleopsim.reproduce.report import FIGURE_LIST, write_report
 
         if progress:
-            progress(f"figures ({len(FIGURE_LIST)} and the study's) and report.html")
+            also = " and the study's" if study else ""
+            progress(f"figures ({len(FIGURE_LIST)}{also}) and report.html")
         with _figure_progress(out / "figures", progress):
             write_report(out, summary, results, traces)
     return summary
