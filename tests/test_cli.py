@@ -552,6 +552,17 @@ def test_netcdf_without_xarray_is_refused_before_running(tmp_path, capsys, monke
     assert not out.exists()  # nothing ran, nothing was written
 
 
+def test_sweep_timeseries_without_xarray_is_refused_before_running(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "xarray", None)
+    out = tmp_path / "sw"
+    argv = ["sweep", "paper-delay-grid-v1", "--out", str(out), "--timeseries", "0,3", "--quiet"]
+    assert main(argv) == EXIT_INPUT
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith("error: --timeseries: needs xarray, from the 'io' extra")
+    assert line.endswith("got '0,3'")
+    assert not out.exists()
+
+
 def test_scenario_toml_records_the_overrides(tmp_path):
     out = tmp_path / "o"
     sets = ["--set", "slave.controller.K=3", "--set", "simulation.t_end=0.5"]

@@ -95,12 +95,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set)
     sc = _with_provenance(load_scenario(args.scenario, overrides), overrides)
     if args.format == "netcdf":  # before the run, not after it
-        from teleopsim.io import extra_hint, require
+        from teleopsim.io import check_option_extra
 
-        try:
-            require("xarray", "--format netcdf")
-        except ModuleNotFoundError:
-            raise ParameterError("--format", extra_hint("xarray"), args.format) from None
+        check_option_extra("xarray", "--format", args.format)
     out = Path(args.out) if args.out else Path("runs") / sc.id
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

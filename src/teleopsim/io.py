@@ -15,6 +15,7 @@ if TYPE_CHECKING:
     from teleopsim.sim.result import SimulationResult
 
 __all__ = [
+    "check_option_extra",
     "extra_hint",
     "read_csv",
     "require",
@@ -53,6 +54,24 @@ def require(module: str, what: str) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as err:
         raise ModuleNotFoundError(f"{what} {extra_hint(module)}: {err}", name=module) from None
+
+
+def check_option_extra(module: str, option: str, value: Any) -> None:
+    """Refuse a command-line ``option`` whose ``value`` needs a missing optional ``module``.
+
+    Called before any work starts, so that the run is not thrown away at the end.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``option``, the extra to install and ``value`` (the CLI's exit code 2).
+    """
+    from teleopsim._errors import ParameterError
+
+    try:
+        require(module, option)
+    except ModuleNotFoundError:
+        raise ParameterError(option, extra_hint(module), value) from None
 
 
 def write_csv(path: str | Path, cols: dict[str, np.ndarray]) -> None:

@@ -63,6 +63,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  hash {spec.hash[:16]}")
         return EXIT_OK
     keep = parse_run_selection(args.timeseries, spec.n_runs)
+    if keep:  # NetCDF files: refused now rather than after the first runs
+        from teleopsim.io import check_option_extra
+
+        check_option_extra("xarray", "--timeseries", args.timeseries)
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec.id
     if not args.quiet:
         print(spec.describe().splitlines()[0] + f" -> {out}/", flush=True)
