@@ -205,6 +205,8 @@ def test_netcdf_has_arm_and_joint_dimensions_and_cf_attributes(
         np.testing.assert_array_equal(ds.c0_hat.sel(arm="slave").values, res.chat[1, :, 0])
         assert np.isnan(ds.c2_hat.sel(arm="master").values).all()
         assert ds.c0_hat.attrs["units"] == "rad s-2"
+        # s of the PD master is e2 + kp/kd e1 (rad/s), the slave's surface (6) is in rad
+        assert (ds.s.attrs["units_master"], ds.s.attrs["units_slave"]) == ("rad s-1", "rad")
 
 
 def test_missing_extras_name_the_extra(mixed_run, monkeypatch):

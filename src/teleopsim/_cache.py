@@ -75,7 +75,7 @@ def announce_compile(dispatcher: Any) -> None:
         An ``@njit(cache=True)`` function about to be called.
     """
     global _announced
-    if _announced or dispatcher.signatures:
+    if _announced or getattr(dispatcher, "signatures", True):  # a plain function: no JIT
         return
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     index = getattr(cache_file, "_index_path", None)

@@ -246,8 +246,18 @@ class SimulationResult:
 
         xr = require("xarray", "to_dataset()")
         arm_joint = ("arm", "t", "joint")
-        kinds = {self.scenario.arm(arm).controller.kind for arm in ARMS}
-        s_units = {"rad" if k in _SURFACE_IN_RAD else "rad s-1" for k in kinds}
+        s_units = {
+            arm: "rad" if self.scenario.arm(arm).controller.kind in _SURFACE_IN_RAD else "rad s-1"
+            for arm in ARMS
+        }
+        s_attrs = {"units": s_units["master"], "long_name": "sliding variable"}
+        if s_units["master"] != s_units["slave"]:  # e.g. PD master, NFTSMC slave
+            s_attrs = {
+                "units": "1",
+                "long_name": "sliding variable (its unit differs between the arms)",
+                "units_master": s_units["master"],
+                "units_slave": s_units["slave"],
+            }
         data: dict[str, Any] = {
             "delay": ("t", self.delay, {"units": "s", "long_name": "communication delay T(t)"}),
             "q": (arm_joint, self.q, {"units": "rad", "long_name": "joint position"}),
@@ -255,14 +265,7 @@ class SimulationResult:
             "qr": (arm_joint, self.qr, {"units": "rad", "long_name": _REF_NAME}),
             "dqr": (arm_joint, self.dqr, {"units": "rad s-1", "long_name": _REF_NAME + " rate"}),
             "u": (arm_joint, self.u, {"units": "N m", "long_name": "control torque"}),
-            "s": (
-                arm_joint,
-                self.s,
-                {
-                    "units": s_units.pop() if len(s_units) == 1 else "1",
-                    "long_name": "sliding variable",
-                },
-            ),
+            "s": (arm_joint, self.s, s_attrs),
             "mass": (
                 ("arm", "t", "mass_name"),
                 self.mass,
