@@ -264,7 +264,8 @@ def add_subcommands(sub: Any) -> None:
     t.add_argument(
         "--objective",
         required=True,
-        help="expression over metrics, e.g. 'slave.late_rms + 1e-6 * slave.chattering'",
+        help="expression over metrics of every arm whose gains move, e.g. "
+        "'master.late_rms + slave.late_rms + 1e-8 * slave.chattering'",
     )
     t.add_argument(
         "--arm",
