@@ -2,42 +2,42 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-from teleopsim.reproduce import run
+from teleopsim.reproduce import report, run
 
 
-def test_each_new_figure_is_reported_once(tmp_path):
-    figdir = tmp_path / "figures"
-    figdir.mkdir()
-    (figdir / "old.pdf").write_bytes(b"%PDF earlier run")
-    (figdir / "redrawn.pdf").write_bytes(b"%PDF earlier run")
-    os.utime(figdir / "redrawn.pdf", ns=(1, 1))
+class _Fig:
+    """Stands for a matplotlib figure: writes a file per savefig."""
+
+    def savefig(self, path: Path, **kw: object) -> None:
+        Path(path).write_bytes(b"figure")
+
+
+def test_each_figure_is_reported_as_it_is_written(tmp_path):
     messages: list[str] = []
-    with run._figure_progress(figdir, messages.append, every=0.001):
-        for stem in ("fig02", "redrawn", "fig03"):
-            (figdir / f"{stem}.png").write_bytes(b"png")
-            with (figdir / f"{stem}.pdf").open("wb") as fh:  # written in parts
-                fh.write(b"%PDF part 1")
-                fh.flush()
-                fh.write(b" part 2")
-    # each new or redrawn figure once, numbered in the order seen; the untouched one not
-    assert [m.split(": ")[0] for m in messages] == ["figure 1", "figure 2", "figure 3"]
-    assert sorted(m.split(": ")[1] for m in messages) == ["fig02", "fig03", "redrawn"]
+    out = report._FigureWriter(tmp_path, messages.append)
+    for stem in ("fig02", "fig03", "nftsmc_errors"):
+        out.save(_Fig(), stem)
+        # reported once written, PNG and PDF both on disk
+        assert messages[-1].endswith(stem)
+        assert (tmp_path / f"{stem}.png").exists() and (tmp_path / f"{stem}.pdf").exists()
+    assert messages == ["figure 1: fig02", "figure 2: fig03", "figure 3: nftsmc_errors"]
+    assert list(out.written) == ["fig02", "fig03", "nftsmc_errors"]
 
-def test_reproduce_reports_figures_while_drawing(tmp_path, monkeypatch):
-    def fake_report(out: Path, *args: object) -> Path:
-        (out / "figures").mkdir(parents=True, exist_ok=True)
-        for stem in ("fig02_mass_uncertainty", "nftsmc_errors"):
-            (out / "figures" / f"{stem}.pdf").write_bytes(b"%PDF")
+
+def test_reproduce_passes_its_progress_to_the_figures(tmp_path, monkeypatch):
+    seen: list[object] = []
+
+    def fake_report(out: Path, summary, results, traces, progress=None) -> Path:
+        seen.append(progress)
+        progress("figure 1: fig02_mass_uncertainty")
         return out / "report.html"
 
     monkeypatch.setattr(run, "run_paper", lambda thr, progress: ({"claims": {}}, {}))
-    import teleopsim.reproduce.report as report
-
     monkeypatch.setattr(report, "write_report", fake_report)
     messages: list[str] = []
     run.reproduce(tmp_path, study=False, progress=messages.append)
+    assert seen == [messages.append]
     assert messages[0].startswith("figures (")
-    assert messages[1:] == ["figure 1: fig02_mass_uncertainty", "figure 2: nftsmc_errors"]
+    assert messages[1:] == ["figure 1: fig02_mass_uncertainty"]

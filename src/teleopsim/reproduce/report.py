@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import html
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,13 +48,23 @@ def _fig_paths(outdir: Path, stem: str) -> tuple[Path, Path]:
     return outdir / f"{stem}.png", outdir / f"{stem}.pdf"
 
 
-def _save(fig: Any, figdir: Path, stem: str, written: dict[str, Path]) -> None:
-    from teleopsim.plots import DPI
+class _FigureWriter:
+    """Saves each figure as PNG and PDF into ``figdir``, and says so through ``progress``."""
 
-    png, pdf = _fig_paths(figdir, stem)
-    fig.savefig(png, dpi=DPI)
-    fig.savefig(pdf)
-    written[stem] = png
+    def __init__(self, figdir: Path, progress: Callable[[str], None] | None) -> None:
+        self.figdir = figdir
+        self.progress = progress
+        self.written: dict[str, Path] = {}
+
+    def save(self, fig: Any, stem: str) -> None:
+        from teleopsim.plots import DPI
+
+        png, pdf = _fig_paths(self.figdir, stem)
+        fig.savefig(png, dpi=DPI)
+        fig.savefig(pdf)
+        self.written[stem] = png
+        if self.progress:
+            self.progress(f"figure {len(self.written)}: {stem}")
 
 
 def make_figures(
@@ -61,32 +72,37 @@ def make_figures(
     results: dict[str, SimulationResult],
     traces: dict[str, Any],
     study: dict[str, Any] | None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Path]:
-    """Write every figure of the report as PNG and PDF; returns stem -> PNG path."""
+    """Write every figure of the report as PNG and PDF; returns stem -> PNG path.
+
+    ``progress``, if given, is called with one line per figure as it is written (drawing them
+    all takes ~20 s).
+    """
     from teleopsim import plots
 
     figdir.mkdir(parents=True, exist_ok=True)
-    written: dict[str, Path] = {}
+    out = _FigureWriter(figdir, progress)
     nft = results["paper-nftsmc-v1/zoh"]
     anft = results["paper-anftsmc-v1/zoh"]
-    _save(plots.plot_delay_and_masses(anft).figure, figdir, "fig02_mass_uncertainty", written)
+    out.save(plots.plot_delay_and_masses(anft).figure, "fig02_mass_uncertainty")
     k = 3
     for key, res in (("nftsmc", nft), ("anftsmc", anft)):
         for arm in ("master", "slave"):
             for j in (0, 1):
                 stem = f"fig{k:02d}_{key}_{arm}_q{j + 1}"
                 fig = plots.plot_positions(res, arm, joints=[j]).figure
-                _save(fig, figdir, stem, written)
+                out.save(fig, stem)
                 k += 1
     for key, res in (("nftsmc", nft), ("anftsmc", anft)):
-        _save(plots.plot_errors(res, log=True).figure, figdir, f"{key}_errors", written)
-        _save(plots.plot_sliding(res).figure, figdir, f"{key}_sliding", written)
+        out.save(plots.plot_errors(res, log=True).figure, f"{key}_errors")
+        out.save(plots.plot_sliding(res).figure, f"{key}_sliding")
         for arm in ("master", "slave"):
-            _save(plots.plot_phase(res, arm).figure, figdir, f"{key}_phase_{arm}", written)
-        _save(plots.plot_torques(res).figure, figdir, f"{key}_torques", written)
+            out.save(plots.plot_phase(res, arm).figure, f"{key}_phase_{arm}")
+        out.save(plots.plot_torques(res).figure, f"{key}_torques")
     est = plots.plot_estimates(anft)
     if est is not None:
-        _save(est.figure, figdir, "anftsmc_estimates", written)
+        out.save(est.figure, "anftsmc_estimates")
     series = {
         name: results[f"{sid}/zoh"]
         for name, sid in (
@@ -99,18 +115,13 @@ def make_figures(
         )
         if f"{sid}/zoh" in results
     }
-    _save(
-        plots.plot_error_comparison(series, "slave").figure,
-        figdir,
-        "baselines_slave_error",
-        written,
-    )
+    out.save(plots.plot_error_comparison(series, "slave").figure, "baselines_slave_error")
     if study:
         for name, axis in study["axes"].items():
-            _save(plots.plot_study_axis(axis).figure, figdir, f"study_{name}", written)
+            out.save(plots.plot_study_axis(axis).figure, f"study_{name}")
         if traces:
-            _save(plots.plot_drift(traces).figure, figdir, "study_drift", written)
-    return written
+            out.save(plots.plot_drift(traces).figure, "study_drift")
+    return out.written
 
 
 # ---------------------------------------------------------------------------------- HTML
@@ -423,9 +434,13 @@ def write_report(
     summary: dict[str, Any],
     results: dict[str, SimulationResult],
     traces: dict[str, Any],
+    progress: Callable[[str], None] | None = None,
 ) -> Path:
-    """Write the figures and ``report.html``; returns the report's path."""
-    figs = make_figures(out / "figures", results, traces, summary.get("study"))
+    """Write the figures and ``report.html``; returns the report's path.
+
+    ``progress`` is called once per figure written (:func:`make_figures`).
+    """
+    figs = make_figures(out / "figures", results, traces, summary.get("study"), progress)
     missing = [stem for stem, _ in FIGURE_LIST if stem not in figs]
     if missing:  # pragma: no cover - make_figures writes the whole list
         raise RuntimeError(f"figures not written: {missing}")

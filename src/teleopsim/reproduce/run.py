@@ -13,9 +13,7 @@ Writes into ``out``:
 
 from __future__ import annotations
 
-import threading
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -162,48 +160,5 @@ def reproduce(
         if progress:
             also = " and the study's" if study else ""
             progress(f"figures ({len(FIGURE_LIST)}{also}) and report.html")
-        with _figure_progress(out / "figures", progress):
-            write_report(out, summary, results, traces)
+        write_report(out, summary, results, traces, progress)
     return summary
-
-
-@contextmanager
-def _figure_progress(
-    figdir: Path, progress: Callable[[str], None] | None, every: float = 0.5
-) -> Iterator[None]:
-    """Report each figure written into ``figdir`` while the body runs (a watching thread).
-
-    Drawing the figures takes ~20 s; the report draws them in turn, PNG then PDF, so a
-    figure is done when its PDF appears (or is rewritten) in ``figdir``; each is reported once.
-    """
-    if progress is None:
-        yield
-        return
-
-    def written() -> dict[str, int]:
-        if not figdir.is_dir():
-            return {}
-        return {p.stem: p.stat().st_mtime_ns for p in figdir.glob("*.pdf")}
-
-    before = written()  # figures of an earlier run in the same directory
-    reported: set[str] = set()
-    done = threading.Event()
-
-    def report_new() -> None:
-        for stem, mtime in sorted(written().items()):
-            if stem not in reported and before.get(stem) != mtime:
-                reported.add(stem)
-                progress(f"figure {len(reported)}: {stem}")
-
-    def watch() -> None:
-        while not done.wait(every):
-            report_new()
-        report_new()  # the last ones, written after the previous look
-
-    watcher = threading.Thread(target=watch, name="teleopsim-figure-progress", daemon=True)
-    watcher.start()
-    try:
-        yield
-    finally:
-        done.set()
-        watcher.join()
