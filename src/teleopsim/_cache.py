@@ -15,6 +15,7 @@ from pathlib import Path
 
 _KERNEL_FILES = (
     "models/_kernels.py",
+    "models/_rigid_kernels.py",
     "channels/_kernels.py",
     "controllers/_kernels.py",
     "sim/_kernel.py",

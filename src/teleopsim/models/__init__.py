@@ -1,6 +1,8 @@
-"""Manipulator models: the interface, the paper's two-link arm and its presets."""
+"""Manipulator models: the interface, the paper's two-link arm, its presets, and n-joint arms
+from URDF (:mod:`teleopsim.models.rigid_body`)."""
 
 from teleopsim.models.base import Manipulator
+from teleopsim.models.rigid_body import ROBOTS, RigidBodyArm, load_robot
 from teleopsim.models.two_link import PAPER_ARM, TwoLinkPlanar
 
 #: Model classes by their scenario name (``model.kind``).
@@ -11,4 +13,13 @@ PRESETS: dict[str, tuple[Manipulator, str]] = {
     "paper": (PAPER_ARM, "Ounissi and Ben Romdhane (2020), Sec. V"),
 }
 
-__all__ = ["MODELS", "PAPER_ARM", "PRESETS", "Manipulator", "TwoLinkPlanar"]
+__all__ = [
+    "MODELS",
+    "PAPER_ARM",
+    "PRESETS",
+    "ROBOTS",
+    "Manipulator",
+    "RigidBodyArm",
+    "TwoLinkPlanar",
+    "load_robot",
+]

@@ -1,0 +1,750 @@
+"""Compiled rigid-body dynamics of an n-joint serial arm (Featherstone's algorithms, world frame).
+
+Every function is a Numba ``njit`` kernel over plain arrays that writes into caller-owned
+buffers and allocates nothing, so that the simulation loop can call it at every stage. As in
+:mod:`teleopsim.models._kernels`, they are compiled without Numba's reference counting
+(``_nrt=False``).
+
+The arm is described by four arrays, produced by :class:`teleopsim.models.rigid_body.RigidBodyArm`:
+
+``ji`` : int64, shape (n, 2)
+    Per joint: the parent joint's index (``-1`` for the base) and the joint type
+    (:data:`REVOLUTE` or :data:`PRISMATIC`). Parents precede their children.
+``jf`` : float64, shape (n, 15)
+    Per joint: the fixed placement of the joint frame in its parent's frame, rotation
+    (row-major, columns ``0:9``) and translation (m, ``9:12``), then the unit joint axis in the
+    joint frame (``12:15``). The joint frame after the motion is
+    ``placement * Rot(axis, q)`` (revolute, ``q`` in rad) or ``placement * Trans(axis q)``
+    (prismatic, ``q`` in m), Pinocchio's convention.
+``inert`` : float64, shape (n, 10)
+    Per link (the body moved by that joint): mass (kg), centre of mass in the joint frame
+    (m, ``1:4``), rotational inertia about the centre of mass in the joint frame
+    (kg m^2, ``Ixx, Iyy, Izz, Ixy, Ixz, Iyz`` in ``4:10``). :func:`link_inertials` derives it from
+    the nominal one with mass and inertia scaling and a payload.
+``grav`` : float64, shape (3,)
+    Gravitational acceleration in the base frame (m/s^2), e.g. ``(0, 0, -9.81)``.
+
+Workspaces: ``ws`` float64 (n, :data:`NW`) and ``wm`` float64 (n, 2, 6, 6), see
+:func:`workspaces`. Spatial vectors are 6-vectors ``(angular; linear)`` in the base frame, with
+the linear part taken at the base origin (Plücker coordinates of the world frame, as in
+Pinocchio's world-frame algorithms); working in one frame removes every change of coordinates
+between links, so the backward passes are plain sums.
+
+References
+----------
+R. Featherstone, *Rigid Body Dynamics Algorithms* (RBDA), Springer 2008: RNEA (Table 5.1),
+CRBA (Table 6.2), ABA (Table 7.1), the spatial cross products (Sec. 2.9) and the derivative of
+a moving spatial quantity (Sec. 2.11). The Coriolis matrix is the Christoffel one, computed
+from the closed-form partial derivatives of the world-frame CRBA (see :func:`coriolis`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Joint types in ``ji[:, 1]``.
+REVOLUTE = 0
+PRISMATIC = 1
+
+# Columns of the per-link workspace ``ws``.
+_R = 0  # 0:9  rotation of the joint frame in the base frame (row-major)
+_P = 9  # 9:12 origin of the joint frame in the base frame
+_S = 12  # 12:18 joint motion subspace (axis), spatial, world frame
+_V = 18  # 18:24 spatial velocity
+_A = 24  # 24:30 spatial acceleration
+_F = 30  # 30:36 spatial force (RNEA) / bias force pA (ABA)
+_C = 36  # 36:42 velocity-product acceleration v x S qd
+_U = 42  # 42:48 U = IA S (ABA) / F = Ic S (CRBA)
+_D = 48  # D = S' U
+_UU = 49  # u = tau - S' pA
+_CW = 50  # 50:53 centre of mass in the base frame
+_T = 53  # 53:59 scratch 6-vector
+_T2 = 59  # 59:65 scratch 6-vector
+#: Number of columns of ``ws``.
+NW = 65
+
+
+def workspaces(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Allocate the workspaces ``(ws, wm)`` for an ``n``-joint arm (done once, outside loops)."""
+    return np.zeros((n, NW)), np.zeros((n, 2, 6, 6))
+
+
+# --------------------------------------------------------------------------- spatial algebra
+@njit(cache=True, _nrt=False, inline="always")
+def _mcross(v: np.ndarray, m: np.ndarray, out: np.ndarray) -> None:
+    """Motion cross product ``out = v x m`` (RBDA Eq. 2.31)."""
+    wx, wy, wz, ux, uy, uz = v[0], v[1], v[2], v[3], v[4], v[5]
+    ax, ay, az, bx, by, bz = m[0], m[1], m[2], m[3], m[4], m[5]
+    out[0] = wy * az - wz * ay
+    out[1] = wz * ax - wx * az
+    out[2] = wx * ay - wy * ax
+    out[3] = wy * bz - wz * by + uy * az - uz * ay
+    out[4] = wz * bx - wx * bz + uz * ax - ux * az
+    out[5] = wx * by - wy * bx + ux * ay - uy * ax
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _fcross_add(v: np.ndarray, f: np.ndarray, out: np.ndarray) -> None:
+    """Force cross product ``out += v x* f`` (RBDA Eq. 2.32)."""
+    wx, wy, wz, ux, uy, uz = v[0], v[1], v[2], v[3], v[4], v[5]
+    nx, ny, nz, fx, fy, fz = f[0], f[1], f[2], f[3], f[4], f[5]
+    out[0] += wy * nz - wz * ny + uy * fz - uz * fy
+    out[1] += wz * nx - wx * nz + uz * fx - ux * fz
+    out[2] += wx * ny - wy * nx + ux * fy - uy * fx
+    out[3] += wy * fz - wz * fy
+    out[4] += wz * fx - wx * fz
+    out[5] += wx * fy - wy * fx
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _matvec6(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """``out = A x`` for a 6x6 ``A``."""
+    for r in range(6):
+        s = 0.0
+        for c in range(6):
+            s += A[r, c] * x[c]
+        out[r] = s
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _dot6(a: np.ndarray, b: np.ndarray) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5]
+
+
+# --------------------------------------------------------------------------- kinematics
+@njit(cache=True, _nrt=False)
+def kinematics(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) -> None:
+    """Pose of every joint frame and the joint axes in the base frame.
+
+    Writes, per joint ``i``, the rotation ``ws[i, 0:9]`` (row-major), the origin
+    ``ws[i, 9:12]`` (m) and the spatial axis ``S_i = ws[i, 12:18]`` (for a revolute joint
+    ``(a, p x a)``, for a prismatic one ``(0, a)``, ``a`` the unit axis in the base frame).
+    """
+    n = ji.shape[0]
+    for i in range(n):
+        par = ji[i, 0]
+        ax, ay, az = jf[i, 12], jf[i, 13], jf[i, 14]
+        # local rotation L = Rplace Rot(a, q) (Rodrigues), local translation t
+        if ji[i, 1] == REVOLUTE:
+            s = np.sin(q[i])
+            c = np.cos(q[i])
+            v = 1.0 - c
+            r00 = c + v * ax * ax
+            r01 = v * ax * ay - s * az
+            r02 = v * ax * az + s * ay
+            r10 = v * ax * ay + s * az
+            r11 = c + v * ay * ay
+            r12 = v * ay * az - s * ax
+            r20 = v * ax * az - s * ay
+            r21 = v * ay * az + s * ax
+            r22 = c + v * az * az
+            l00 = jf[i, 0] * r00 + jf[i, 1] * r10 + jf[i, 2] * r20
+            l01 = jf[i, 0] * r01 + jf[i, 1] * r11 + jf[i, 2] * r21
+            l02 = jf[i, 0] * r02 + jf[i, 1] * r12 + jf[i, 2] * r22
+            l10 = jf[i, 3] * r00 + jf[i, 4] * r10 + jf[i, 5] * r20
+            l11 = jf[i, 3] * r01 + jf[i, 4] * r11 + jf[i, 5] * r21
+            l12 = jf[i, 3] * r02 + jf[i, 4] * r12 + jf[i, 5] * r22
+            l20 = jf[i, 6] * r00 + jf[i, 7] * r10 + jf[i, 8] * r20
+            l21 = jf[i, 6] * r01 + jf[i, 7] * r11 + jf[i, 8] * r21
+            l22 = jf[i, 6] * r02 + jf[i, 7] * r12 + jf[i, 8] * r22
+            tx, ty, tz = jf[i, 9], jf[i, 10], jf[i, 11]
+        else:
+            l00, l01, l02 = jf[i, 0], jf[i, 1], jf[i, 2]
+            l10, l11, l12 = jf[i, 3], jf[i, 4], jf[i, 5]
+            l20, l21, l22 = jf[i, 6], jf[i, 7], jf[i, 8]
+            d = q[i]
+            tx = jf[i, 9] + d * (l00 * ax + l01 * ay + l02 * az)
+            ty = jf[i, 10] + d * (l10 * ax + l11 * ay + l12 * az)
+            tz = jf[i, 11] + d * (l20 * ax + l21 * ay + l22 * az)
+        if par < 0:
+            ws[i, 0], ws[i, 1], ws[i, 2] = l00, l01, l02
+            ws[i, 3], ws[i, 4], ws[i, 5] = l10, l11, l12
+            ws[i, 6], ws[i, 7], ws[i, 8] = l20, l21, l22
+            ws[i, 9], ws[i, 10], ws[i, 11] = tx, ty, tz
+        else:
+            for r in range(3):
+                p0 = ws[par, 3 * r]
+                p1 = ws[par, 3 * r + 1]
+                p2 = ws[par, 3 * r + 2]
+                ws[i, 3 * r] = p0 * l00 + p1 * l10 + p2 * l20
+                ws[i, 3 * r + 1] = p0 * l01 + p1 * l11 + p2 * l21
+                ws[i, 3 * r + 2] = p0 * l02 + p1 * l12 + p2 * l22
+                ws[i, 9 + r] = ws[par, 9 + r] + p0 * tx + p1 * ty + p2 * tz
+        # axis in the base frame
+        wx = ws[i, 0] * ax + ws[i, 1] * ay + ws[i, 2] * az
+        wy = ws[i, 3] * ax + ws[i, 4] * ay + ws[i, 5] * az
+        wz = ws[i, 6] * ax + ws[i, 7] * ay + ws[i, 8] * az
+        if ji[i, 1] == REVOLUTE:
+            px, py, pz = ws[i, 9], ws[i, 10], ws[i, 11]
+            ws[i, _S], ws[i, _S + 1], ws[i, _S + 2] = wx, wy, wz
+            ws[i, _S + 3] = py * wz - pz * wy
+            ws[i, _S + 4] = pz * wx - px * wz
+            ws[i, _S + 5] = px * wy - py * wx
+        else:
+            ws[i, _S], ws[i, _S + 1], ws[i, _S + 2] = 0.0, 0.0, 0.0
+            ws[i, _S + 3], ws[i, _S + 4], ws[i, _S + 5] = wx, wy, wz
+
+
+@njit(cache=True, _nrt=False)
+def frame_pose(ws: np.ndarray, i: int, placement: np.ndarray, R: np.ndarray, p: np.ndarray) -> None:
+    """Pose in the base frame of a frame fixed to link ``i`` (after :func:`kinematics`).
+
+    ``placement`` (12,) is the frame's rotation (row-major) and origin in joint ``i``'s frame;
+    ``R`` (3, 3) and ``p`` (3,) receive its rotation and origin (m) in the base frame.
+    """
+    for r in range(3):
+        p0, p1, p2 = ws[i, 3 * r], ws[i, 3 * r + 1], ws[i, 3 * r + 2]
+        for c in range(3):
+            R[r, c] = p0 * placement[c] + p1 * placement[3 + c] + p2 * placement[6 + c]
+        p[r] = ws[i, 9 + r] + p0 * placement[9] + p1 * placement[10] + p2 * placement[11]
+
+
+@njit(cache=True, _nrt=False)
+def _body_inertias(inert: np.ndarray, ws: np.ndarray, wm: np.ndarray) -> None:
+    """Spatial inertia of every link in the base frame, ``wm[i, 0]`` (6, 6), RBDA Eq. 2.63.
+
+    With ``c`` the centre of mass and ``Ic`` the rotational inertia about it, both in the base
+    frame: ``[[Ic + m [c]x [c]x', m [c]x], [m [c]x', m 1]]``. Also the centre of mass,
+    ``ws[i, 50:53]``.
+    """
+    n = inert.shape[0]
+    for i in range(n):
+        m = inert[i, 0]
+        r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
+        r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
+        r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
+        lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
+        cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
+        cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
+        cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
+        ws[i, _CW], ws[i, _CW + 1], ws[i, _CW + 2] = cx, cy, cz
+        i00, i11, i22 = inert[i, 4], inert[i, 5], inert[i, 6]
+        i01, i02, i12 = inert[i, 7], inert[i, 8], inert[i, 9]
+        # B = R Ic (local), then Ic_world = B R'
+        b00 = r00 * i00 + r01 * i01 + r02 * i02
+        b01 = r00 * i01 + r01 * i11 + r02 * i12
+        b02 = r00 * i02 + r01 * i12 + r02 * i22
+        b10 = r10 * i00 + r11 * i01 + r12 * i02
+        b11 = r10 * i01 + r11 * i11 + r12 * i12
+        b12 = r10 * i02 + r11 * i12 + r12 * i22
+        b20 = r20 * i00 + r21 * i01 + r22 * i02
+        b21 = r20 * i01 + r21 * i11 + r22 * i12
+        b22 = r20 * i02 + r21 * i12 + r22 * i22
+        w00 = b00 * r00 + b01 * r01 + b02 * r02
+        w01 = b00 * r10 + b01 * r11 + b02 * r12
+        w02 = b00 * r20 + b01 * r21 + b02 * r22
+        w11 = b10 * r10 + b11 * r11 + b12 * r12
+        w12 = b10 * r20 + b11 * r21 + b12 * r22
+        w22 = b20 * r20 + b21 * r21 + b22 * r22
+        I = wm[i, 0]
+        mx, my, mz = m * cx, m * cy, m * cz
+        # top-left: Ic + m (|c|^2 1 - c c')
+        I[0, 0] = w00 + my * cy + mz * cz
+        I[1, 1] = w11 + mx * cx + mz * cz
+        I[2, 2] = w22 + mx * cx + my * cy
+        I[0, 1] = I[1, 0] = w01 - mx * cy
+        I[0, 2] = I[2, 0] = w02 - mx * cz
+        I[1, 2] = I[2, 1] = w12 - my * cz
+        # top-right m [c]x, bottom-left its transpose
+        I[0, 3], I[0, 4], I[0, 5] = 0.0, -mz, my
+        I[1, 3], I[1, 4], I[1, 5] = mz, 0.0, -mx
+        I[2, 3], I[2, 4], I[2, 5] = -my, mx, 0.0
+        I[3, 0], I[4, 0], I[5, 0] = 0.0, -mz, my
+        I[3, 1], I[4, 1], I[5, 1] = mz, 0.0, -mx
+        I[3, 2], I[4, 2], I[5, 2] = -my, mx, 0.0
+        I[3, 3], I[4, 4], I[5, 5] = m, m, m
+        I[3, 4] = I[3, 5] = I[4, 3] = I[4, 5] = I[5, 3] = I[5, 4] = 0.0
+
+
+# --------------------------------------------------------------------------- dynamics
+@njit(cache=True, _nrt=False)
+def rnea(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    tau: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """Inverse dynamics ``tau = M(q) ddq + C(q, dq) dq + G(q)`` (RNEA, RBDA Table 5.1).
+
+    Gravity enters as the base's acceleration ``-grav``. With ``ddq = 0`` this gives the
+    nonlinear effects ``C dq + G``; ``tau`` (N m or N) has shape (n,).
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    _body_inertias(inert, ws, wm)
+    for i in range(n):
+        par = ji[i, 0]
+        S = ws[i, _S : _S + 6]
+        v = ws[i, _V : _V + 6]
+        a = ws[i, _A : _A + 6]
+        for k in range(6):
+            if par < 0:
+                v[k] = S[k] * dq[i]
+                a[k] = S[k] * ddq[i]
+            else:
+                v[k] = ws[par, _V + k] + S[k] * dq[i]
+                a[k] = ws[par, _A + k] + S[k] * ddq[i]
+        if par < 0:
+            a[3] -= grav[0]
+            a[4] -= grav[1]
+            a[5] -= grav[2]
+        t = ws[i, _T : _T + 6]
+        _mcross(v, S, t)
+        for k in range(6):
+            a[k] += t[k] * dq[i]
+        f = ws[i, _F : _F + 6]
+        I = wm[i, 0]
+        _matvec6(I, a, f)
+        h = ws[i, _T2 : _T2 + 6]
+        _matvec6(I, v, h)
+        _fcross_add(v, h, f)
+    for i in range(n - 1, -1, -1):
+        f = ws[i, _F : _F + 6]
+        tau[i] = _dot6(ws[i, _S : _S + 6], f)
+        par = ji[i, 0]
+        if par >= 0:
+            for k in range(6):
+                ws[par, _F + k] += f[k]
+
+
+@njit(cache=True, _nrt=False)
+def gravity(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    q: np.ndarray,
+    G: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """Generalised gravity ``G(q)`` (N m or N), shape (n,).
+
+    ``G_i = -S_i' sum_{b >= i} m_b (c_b x g; g)``, ``c_b`` the centre of mass of link ``b``.
+
+    The static RNEA (RBDA Table 5.1 with ``dq = ddq = 0``): the gravity wrench of every link
+    about the base origin, summed over the subtree and projected on the joint axis.
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    gx, gy, gz = grav[0], grav[1], grav[2]
+    for i in range(n):
+        m = inert[i, 0]
+        r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
+        r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
+        r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
+        lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
+        cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
+        cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
+        cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
+        # force needed to hold the link: -(m g) at c, i.e. (c x (-m g); -m g)
+        fx, fy, fz = -m * gx, -m * gy, -m * gz
+        ws[i, _F] = cy * fz - cz * fy
+        ws[i, _F + 1] = cz * fx - cx * fz
+        ws[i, _F + 2] = cx * fy - cy * fx
+        ws[i, _F + 3], ws[i, _F + 4], ws[i, _F + 5] = fx, fy, fz
+    for i in range(n - 1, -1, -1):
+        G[i] = _dot6(ws[i, _S : _S + 6], ws[i, _F : _F + 6])
+        par = ji[i, 0]
+        if par >= 0:
+            for k in range(6):
+                ws[par, _F + k] += ws[i, _F + k]
+
+
+@njit(cache=True, _nrt=False)
+def mass_matrix(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    q: np.ndarray,
+    M: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """Joint-space mass matrix ``M(q)``, shape (n, n), by the CRBA (RBDA Table 6.2).
+
+    In the base frame the composite inertia of a subtree is the plain sum of its links'
+    inertias, ``Ic_i = I_i + sum_children Ic_c`` (kept in ``wm[i, 1]``), and
+    ``M_ji = S_j' Ic_i S_i`` for every ancestor ``j`` of ``i``.
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    _body_inertias(inert, ws, wm)
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = 0.0  # entries of joints on different branches (none in a serial chain)
+        for r in range(6):
+            for c in range(6):
+                wm[i, 1, r, c] = wm[i, 0, r, c]
+    for i in range(n - 1, -1, -1):
+        par = ji[i, 0]
+        Ic = wm[i, 1]
+        if par >= 0:
+            for r in range(6):
+                for c in range(6):
+                    wm[par, 1, r, c] += Ic[r, c]
+        F = ws[i, _U : _U + 6]
+        _matvec6(Ic, ws[i, _S : _S + 6], F)
+        j = i
+        while j >= 0:
+            M[j, i] = M[i, j] = _dot6(ws[j, _S : _S + 6], F)
+            j = ji[j, 0]
+
+
+@njit(cache=True, _nrt=False)
+def cholesky_solve(M: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
+    """Solve ``M x = b`` for symmetric positive definite ``M``, overwriting ``M`` by its factor.
+
+    In-place Cholesky ``M = L L'`` (lower triangle), then two triangular solves; ``b`` and ``x``
+    may be the same array.
+    """
+    n = M.shape[0]
+    for j in range(n):
+        s = M[j, j]
+        for k in range(j):
+            s -= M[j, k] * M[j, k]
+        d = np.sqrt(s)
+        M[j, j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            s = M[i, j]
+            for k in range(j):
+                s -= M[i, k] * M[j, k]
+            M[i, j] = s * inv
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= M[i, k] * x[k]
+        x[i] = s / M[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= M[k, i] * x[k]
+        x[i] = s / M[i, i]
+
+
+@njit(cache=True, _nrt=False)
+def forward_dynamics_crba(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    ddq: np.ndarray,
+    M: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """Forward dynamics ``ddq = M^-1 (tau - C dq - G)`` by RNEA, CRBA and Cholesky.
+
+    ``M`` (n, n) is a workspace (it receives the Cholesky factor).
+    """
+    n = ji.shape[0]
+    for i in range(n):
+        ddq[i] = 0.0
+    # bias C dq + G into ddq (rnea reads every ddq[i] before it writes any tau[i])
+    rnea(ji, jf, inert, grav, q, dq, ddq, ddq, ws, wm)
+    for i in range(n):
+        ddq[i] = tau[i] - ddq[i]
+    # CRBA on the kinematics and inertias rnea left in the workspaces
+    for i in range(n):
+        for r in range(6):
+            for c in range(6):
+                wm[i, 1, r, c] = wm[i, 0, r, c]
+    for i in range(n - 1, -1, -1):
+        par = ji[i, 0]
+        Ic = wm[i, 1]
+        if par >= 0:
+            for r in range(6):
+                for c in range(6):
+                    wm[par, 1, r, c] += Ic[r, c]
+        F = ws[i, _U : _U + 6]
+        _matvec6(Ic, ws[i, _S : _S + 6], F)
+        j = i
+        while j >= 0:
+            M[j, i] = M[i, j] = _dot6(ws[j, _S : _S + 6], F)
+            j = ji[j, 0]
+    cholesky_solve(M, ddq, ddq)
+
+
+@njit(cache=True, _nrt=False)
+def aba(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    ddq: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """Forward dynamics ``ddq`` (rad/s^2 or m/s^2) by the articulated-body algorithm.
+
+    RBDA Table 7.1, in the base frame (articulated inertias ``wm[i, 1]`` of a subtree are
+    summed without change of coordinates). Gravity is the base's acceleration ``-grav``.
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    _body_inertias(inert, ws, wm)
+    # pass 1: velocities, velocity-product accelerations, bias forces
+    for i in range(n):
+        par = ji[i, 0]
+        S = ws[i, _S : _S + 6]
+        v = ws[i, _V : _V + 6]
+        for k in range(6):
+            v[k] = S[k] * dq[i] if par < 0 else ws[par, _V + k] + S[k] * dq[i]
+        c = ws[i, _C : _C + 6]
+        _mcross(v, S, c)
+        for k in range(6):
+            c[k] *= dq[i]
+        I = wm[i, 0]
+        h = ws[i, _T : _T + 6]
+        _matvec6(I, v, h)
+        pA = ws[i, _F : _F + 6]
+        for k in range(6):
+            pA[k] = 0.0
+        _fcross_add(v, h, pA)
+        IA = wm[i, 1]
+        for r in range(6):
+            for cc in range(6):
+                IA[r, cc] = I[r, cc]
+    # pass 2: articulated inertias and bias forces, leaves to base
+    for i in range(n - 1, -1, -1):
+        S = ws[i, _S : _S + 6]
+        IA = wm[i, 1]
+        U = ws[i, _U : _U + 6]
+        _matvec6(IA, S, U)
+        D = _dot6(S, U)
+        pA = ws[i, _F : _F + 6]
+        u = tau[i] - _dot6(S, pA)
+        ws[i, _D] = D
+        ws[i, _UU] = u
+        par = ji[i, 0]
+        if par >= 0:
+            Dinv = 1.0 / D
+            c = ws[i, _C : _C + 6]
+            pa = ws[i, _T : _T + 6]
+            _matvec6(IA, c, pa)
+            # Ia c - U (U' c)/D + U u/D + pA
+            coef = (u - _dot6(U, c)) * Dinv
+            for r in range(6):
+                ws[par, _F + r] += pA[r] + pa[r] + U[r] * coef
+            for r in range(6):
+                ur = U[r] * Dinv
+                for cc in range(6):
+                    wm[par, 1, r, cc] += IA[r, cc] - ur * U[cc]
+    # pass 3: accelerations, base to leaves
+    for i in range(n):
+        par = ji[i, 0]
+        a = ws[i, _A : _A + 6]
+        c = ws[i, _C : _C + 6]
+        if par < 0:
+            for k in range(6):
+                a[k] = c[k]
+            a[3] -= grav[0]
+            a[4] -= grav[1]
+            a[5] -= grav[2]
+        else:
+            for k in range(6):
+                a[k] = ws[par, _A + k] + c[k]
+        qdd = (ws[i, _UU] - _dot6(ws[i, _U : _U + 6], a)) / ws[i, _D]
+        ddq[i] = qdd
+        for k in range(6):
+            a[k] += ws[i, _S + k] * qdd
+
+
+@njit(cache=True, _nrt=False)
+def coriolis(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    C: np.ndarray,
+    Mdot: np.ndarray,
+    Dk: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """The Christoffel Coriolis matrix ``C(q, dq)`` and ``dM/dt`` (both (n, n)).
+
+    ``C_ij = sum_k 1/2 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) dq_k``, so that ``C dq`` is the
+    velocity-product term of :func:`rnea` and ``dM/dt - 2 C`` is skew-symmetric. The partial
+    derivatives of the world-frame CRBA entries ``M_ij = S_i' Ic_j S_j`` (``i`` an ancestor of
+    ``j``) follow from ``dS_i/dq_k = S_k x S_i`` and ``dIc/dq_k = S_k x* Ic - Ic S_k x`` for
+    everything that joint ``k`` moves (RBDA Sec. 2.11); for a serial chain, with ``i <= j``:
+
+    - ``k <= i``: ``dM_ij/dq_k = 0`` (joint ``k`` moves ``S_i``, ``S_j`` and ``Ic_j`` rigidly);
+    - ``i < k <= j``: ``(S_i x S_k)' Ic_j S_j``;
+    - ``j < k``: ``(S_i x S_k)' Ic_k S_j + (Ic_k S_i)' (S_j x S_k)``.
+
+    With ``E[:, j] = (dM/dq_j) dq``, ``C = (dM/dt + E - E') / 2``. O(n^3) operations; ``Dk``
+    (n, n) is a workspace for one ``dM/dq_k``. Requires a serial chain (``ji[i, 0] == i - 1``).
+    """
+    n = ji.shape[0]
+    mass_matrix(ji, jf, inert, q, C, ws, wm)  # composite inertias in wm[:, 1], Ic S in ws[:, _U]
+    for i in range(n):
+        for j in range(n):
+            Mdot[i, j] = 0.0
+    x = ws[0, _T : _T + 6]  # scratch (ws[0] only)
+    y = ws[0, _T2 : _T2 + 6]
+    # E is accumulated in C (C is only a scratch for M above)
+    for i in range(n):
+        for j in range(n):
+            C[i, j] = 0.0
+    for k in range(n):
+        Sk = ws[k, _S : _S + 6]
+        Ick = wm[k, 1]
+        for i in range(n):
+            for j in range(i, n):
+                if k <= i:
+                    d = 0.0
+                elif k <= j:
+                    _mcross(ws[i, _S : _S + 6], Sk, x)
+                    d = _dot6(x, ws[j, _U : _U + 6])
+                else:
+                    _mcross(ws[i, _S : _S + 6], Sk, x)
+                    _matvec6(Ick, ws[j, _S : _S + 6], y)
+                    d = _dot6(x, y)
+                    _mcross(ws[j, _S : _S + 6], Sk, x)
+                    _matvec6(Ick, ws[i, _S : _S + 6], y)
+                    d += _dot6(x, y)
+                Dk[i, j] = Dk[j, i] = d
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                Mdot[i, j] += Dk[i, j] * dq[k]
+                s += Dk[i, j] * dq[j]
+            C[i, k] = s
+    for i in range(n):
+        for j in range(i, n):
+            eij = C[i, j]
+            eji = C[j, i]
+            C[i, j] = 0.5 * (Mdot[i, j] + eij - eji)
+            C[j, i] = 0.5 * (Mdot[j, i] + eji - eij)
+
+
+@njit(cache=True, _nrt=False)
+def energy(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> tuple[float, float]:
+    """Kinetic and potential energy (J): ``sum 1/2 v_i' I_i v_i`` and ``-sum m_i grav' c_i``.
+
+    The potential is zero when every centre of mass is at the base origin's height.
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    _body_inertias(inert, ws, wm)
+    kin = 0.0
+    pot = 0.0
+    for i in range(n):
+        par = ji[i, 0]
+        v = ws[i, _V : _V + 6]
+        for k in range(6):
+            v[k] = ws[i, _S + k] * dq[i] if par < 0 else ws[par, _V + k] + ws[i, _S + k] * dq[i]
+        h = ws[i, _T : _T + 6]
+        _matvec6(wm[i, 0], v, h)
+        kin += 0.5 * _dot6(v, h)
+        pot -= inert[i, 0] * (
+            grav[0] * ws[i, _CW] + grav[1] * ws[i, _CW + 1] + grav[2] * ws[i, _CW + 2]
+        )
+    return kin, pot
+
+
+@njit(cache=True, _nrt=False)
+def jacobian(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    q: np.ndarray,
+    link: int,
+    placement: np.ndarray,
+    J: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    ws: np.ndarray,
+) -> None:
+    """Geometric Jacobian (6, n) of a frame fixed to ``link``, and that frame's pose.
+
+    Rows ``0:3`` map ``dq`` to the linear velocity of the frame's origin, rows ``3:6`` to its
+    angular velocity, both in the base frame (Pinocchio's ``LOCAL_WORLD_ALIGNED``); columns of
+    joints that do not move ``link`` are zero. ``R`` (3, 3), ``p`` (3,) receive the pose.
+    """
+    n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
+    frame_pose(ws, link, placement, R, p)
+    for c in range(n):
+        for r in range(6):
+            J[r, c] = 0.0
+    j = link
+    while j >= 0:
+        wx, wy, wz = ws[j, _S], ws[j, _S + 1], ws[j, _S + 2]
+        J[0, j] = ws[j, _S + 3] + wy * p[2] - wz * p[1]
+        J[1, j] = ws[j, _S + 4] + wz * p[0] - wx * p[2]
+        J[2, j] = ws[j, _S + 5] + wx * p[1] - wy * p[0]
+        J[3, j], J[4, j], J[5, j] = wx, wy, wz
+        j = ji[j, 0]
+
+
+@njit(cache=True, _nrt=False)
+def link_inertials(
+    base: np.ndarray,
+    mass_scale: np.ndarray,
+    inertia_scale: np.ndarray,
+    payload_mass: float,
+    payload_link: int,
+    payload_com: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Link inertial parameters under uncertainty and with a payload, ``out`` (n, 10).
+
+    Link ``i``'s mass becomes ``mass_scale[i] m_i`` (its centre of mass unchanged) and its
+    rotational inertia about the centre of mass ``inertia_scale[i] Ic_i``. A point mass
+    ``payload_mass`` (kg) at ``payload_com`` (m, in joint ``payload_link``'s frame) is then
+    merged into that link: new mass and centre of mass, and the parallel-axis theorem for both
+    inertias about the new centre of mass. ``payload_mass = 0`` adds nothing.
+    """
+    n = base.shape[0]
+    for i in range(n):
+        out[i, 0] = base[i, 0] * mass_scale[i]
+        for k in range(1, 4):
+            out[i, k] = base[i, k]
+        for k in range(4, 10):
+            out[i, k] = base[i, k] * inertia_scale[i]
+    if payload_mass != 0.0 and 0 <= payload_link < n:
+        i = payload_link
+        m1 = out[i, 0]
+        m2 = payload_mass
+        mt = m1 + m2
+        c1 = out[i, 1:4]
+        cx = (m1 * c1[0] + m2 * payload_com[0]) / mt
+        cy = (m1 * c1[1] + m2 * payload_com[1]) / mt
+        cz = (m1 * c1[2] + m2 * payload_com[2]) / mt
+        # parallel axis: I_new = I1 + m1 (|d1|^2 1 - d1 d1') + m2 (|d2|^2 1 - d2 d2')
+        d1x, d1y, d1z = c1[0] - cx, c1[1] - cy, c1[2] - cz
+        d2x, d2y, d2z = payload_com[0] - cx, payload_com[1] - cy, payload_com[2] - cz
+        out[i, 4] += m1 * (d1y * d1y + d1z * d1z) + m2 * (d2y * d2y + d2z * d2z)
+        out[i, 5] += m1 * (d1x * d1x + d1z * d1z) + m2 * (d2x * d2x + d2z * d2z)
+        out[i, 6] += m1 * (d1x * d1x + d1y * d1y) + m2 * (d2x * d2x + d2y * d2y)
+        out[i, 7] -= m1 * d1x * d1y + m2 * d2x * d2y
+        out[i, 8] -= m1 * d1x * d1z + m2 * d2x * d2z
+        out[i, 9] -= m1 * d1y * d1z + m2 * d2y * d2z
+        out[i, 0] = mt
+        out[i, 1], out[i, 2], out[i, 3] = cx, cy, cz
