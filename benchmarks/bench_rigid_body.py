@@ -3,8 +3,10 @@
 A standalone script (``python benchmarks/bench_rigid_body.py``), not part of ``make bench`` yet.
 teleopsim's ABA and CRBA + Cholesky are timed inside one compiled loop of many evaluations
 (as the simulation loop will call them; compilation excluded), Pinocchio's ``pin.aba`` from
-Python. Each figure is the minimum over repeats, which is the least disturbed by other load on
-the machine. The states vary from one evaluation to the next so that nothing is hoisted.
+Python. Each figure is the minimum over many short timed calls (200 evaluations, about 0.3 ms),
+interleaved between the variants: on a shared machine a short call often runs undisturbed, so
+the minimum is close to the unloaded cost, and interleaving exposes every variant to the same
+load. The states vary from one evaluation to the next so that nothing is hoisted.
 """
 
 from __future__ import annotations
@@ -58,8 +60,8 @@ def _best(fn, repeats: int) -> float:
 def main() -> None:
     """Run the comparison and print a table (us per evaluation, minimum of repeats)."""
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--evals", type=int, default=20000, help="evaluations per timed call")
-    ap.add_argument("--repeats", type=int, default=15, help="timed calls; the minimum is kept")
+    ap.add_argument("--evals", type=int, default=200, help="evaluations per timed call")
+    ap.add_argument("--repeats", type=int, default=1000, help="timed calls; the minimum is kept")
     ap.add_argument("--robot", default="panda", choices=sorted(ROBOTS))
     args = ap.parse_args()
 
@@ -84,30 +86,32 @@ def main() -> None:
         q_ref = pin.neutral(model)
         model = pin.buildReducedModel(model, ids, q_ref)
     data = model.createData()
-    Np = min(N, 5000)
+    Np = min(N, 200)
 
     def pin_aba() -> None:
         for k in range(Np):
             pin.aba(model, data, Q[k], DQ[k], TAU[k])
 
-    rows = [
-        (
-            "teleopsim ABA, compiled loop",
-            _best(lambda: _loop_aba(ji, jf, inert, grav, Q, DQ, TAU, ddq, ws, wm), args.repeats)
-            / N,
+    calls = {
+        "teleopsim ABA, compiled loop": (
+            lambda: _loop_aba(ji, jf, inert, grav, Q, DQ, TAU, ddq, ws, wm),
+            N,
         ),
-        (
-            "teleopsim CRBA + Cholesky, compiled loop",
-            _best(lambda: _loop_crba(ji, jf, inert, grav, Q, DQ, TAU, ddq, M, ws, wm), args.repeats)
-            / N,
+        "teleopsim CRBA + Cholesky, compiled loop": (
+            lambda: _loop_crba(ji, jf, inert, grav, Q, DQ, TAU, ddq, M, ws, wm),
+            N,
         ),
-        (
-            "teleopsim RNEA (inverse dynamics), compiled loop",
-            _best(lambda: _loop_rnea(ji, jf, inert, grav, Q, DQ, TAU, ddq, ws, wm), args.repeats)
-            / N,
+        "teleopsim RNEA (inverse dynamics), compiled loop": (
+            lambda: _loop_rnea(ji, jf, inert, grav, Q, DQ, TAU, ddq, ws, wm),
+            N,
         ),
-        ("Pinocchio pin.aba from Python", _best(pin_aba, args.repeats) / Np),
-    ]
+        "Pinocchio pin.aba from Python": (pin_aba, Np),
+    }
+    best = dict.fromkeys(calls, np.inf)
+    for _ in range(args.repeats):
+        for key, (fn, _count) in calls.items():
+            best[key] = min(best[key], _best(fn, 1))
+    rows = [(key, best[key] / calls[key][1]) for key in calls]
     print(f"{args.robot} ({n} joints) forward dynamics, us per evaluation (min of {args.repeats})")
     for name, t in rows:
         print(f"  {name:<50s} {t * 1e6:7.3f}")

@@ -64,6 +64,10 @@ _T2 = 59  # 59:65 scratch 6-vector
 #: Number of columns of ``ws``.
 NW = 65
 
+#: Floating-point flags of the hot kernels: FMA contraction and reassociation, but no
+#: ``nnan``/``ninf``, so that a diverging state still shows as non-finite.
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+
 
 def workspaces(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Allocate the workspaces ``(ws, wm)`` for an ``n``-joint arm (done once, outside loops)."""
@@ -113,7 +117,7 @@ def _dot6(a: np.ndarray, b: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------------- kinematics
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
 def kinematics(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) -> None:
     """Pose of every joint frame and the joint axes in the base frame.
 
@@ -476,7 +480,66 @@ def forward_dynamics_crba(
     cholesky_solve(M, ddq, ddq)
 
 
-@njit(cache=True, _nrt=False)
+@njit(cache=True, _nrt=False, inline="always")
+def _link_inertia(inert, ws, i, I):
+    """Spatial inertia of link ``i`` in the base frame into ``I`` (6, 6); returns ``I v``.
+
+    ``v`` is the link's spatial velocity, already in ``ws[i, 18:24]``; the momentum is
+    ``(Ic w + c x h; h)``, ``h = m (v_o + w x c)``, without the 6x6 product.
+    """
+    m = inert[i, 0]
+    r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
+    r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
+    r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
+    lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
+    cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
+    cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
+    cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
+    i00, i11, i22 = inert[i, 4], inert[i, 5], inert[i, 6]
+    i01, i02, i12 = inert[i, 7], inert[i, 8], inert[i, 9]
+    b00 = r00 * i00 + r01 * i01 + r02 * i02
+    b01 = r00 * i01 + r01 * i11 + r02 * i12
+    b02 = r00 * i02 + r01 * i12 + r02 * i22
+    b10 = r10 * i00 + r11 * i01 + r12 * i02
+    b11 = r10 * i01 + r11 * i11 + r12 * i12
+    b12 = r10 * i02 + r11 * i12 + r12 * i22
+    b20 = r20 * i00 + r21 * i01 + r22 * i02
+    b21 = r20 * i01 + r21 * i11 + r22 * i12
+    b22 = r20 * i02 + r21 * i12 + r22 * i22
+    w00 = b00 * r00 + b01 * r01 + b02 * r02
+    w01 = b00 * r10 + b01 * r11 + b02 * r12
+    w02 = b00 * r20 + b01 * r21 + b02 * r22
+    w11 = b10 * r10 + b11 * r11 + b12 * r12
+    w12 = b10 * r20 + b11 * r21 + b12 * r22
+    w22 = b20 * r20 + b21 * r21 + b22 * r22
+    mx, my, mz = m * cx, m * cy, m * cz
+    I[0, 0] = w00 + my * cy + mz * cz
+    I[1, 1] = w11 + mx * cx + mz * cz
+    I[2, 2] = w22 + mx * cx + my * cy
+    I[0, 1] = I[1, 0] = w01 - mx * cy
+    I[0, 2] = I[2, 0] = w02 - mx * cz
+    I[1, 2] = I[2, 1] = w12 - my * cz
+    I[0, 3], I[0, 4], I[0, 5] = 0.0, -mz, my
+    I[1, 3], I[1, 4], I[1, 5] = mz, 0.0, -mx
+    I[2, 3], I[2, 4], I[2, 5] = -my, mx, 0.0
+    I[3, 0], I[4, 0], I[5, 0] = 0.0, -mz, my
+    I[3, 1], I[4, 1], I[5, 1] = mz, 0.0, -mx
+    I[3, 2], I[4, 2], I[5, 2] = -my, mx, 0.0
+    I[3, 3], I[4, 4], I[5, 5] = m, m, m
+    I[3, 4] = I[3, 5] = I[4, 3] = I[4, 5] = I[5, 3] = I[5, 4] = 0.0
+    # momentum h = I v (structured): vc = vo + w x c, h_lin = m vc, h_ang = Icw w + c x h_lin
+    wx, wy, wz = ws[i, _V], ws[i, _V + 1], ws[i, _V + 2]
+    vcx = ws[i, _V + 3] + wy * cz - wz * cy
+    vcy = ws[i, _V + 4] + wz * cx - wx * cz
+    vcz = ws[i, _V + 5] + wx * cy - wy * cx
+    hx, hy, hz = m * vcx, m * vcy, m * vcz
+    ax = w00 * wx + w01 * wy + w02 * wz + cy * hz - cz * hy
+    ay = w01 * wx + w11 * wy + w12 * wz + cz * hx - cx * hz
+    az = w02 * wx + w12 * wy + w22 * wz + cx * hy - cy * hx
+    return ax, ay, az, hx, hy, hz
+
+
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
 def aba(
     ji: np.ndarray,
     jf: np.ndarray,
@@ -493,75 +556,206 @@ def aba(
 
     RBDA Table 7.1, in the base frame (articulated inertias ``wm[i, 1]`` of a subtree are
     summed without change of coordinates). Gravity is the base's acceleration ``-grav``.
+
+    Written out in scalars (6x6 products unrolled, the link inertia built straight into the
+    articulated one, the momentum ``I v`` from its structure), and compiled with the
+    reassociation and contraction (FMA) flags of :data:`_FASTMATH`, which make it about 1.5x
+    faster than the plain loops; non-finite values still propagate (no ``nnan``/``ninf``).
     """
     n = ji.shape[0]
     kinematics(ji, jf, q, ws)
-    _body_inertias(inert, ws, wm)
-    # pass 1: velocities, velocity-product accelerations, bias forces
     for i in range(n):
         par = ji[i, 0]
-        S = ws[i, _S : _S + 6]
-        v = ws[i, _V : _V + 6]
-        for k in range(6):
-            v[k] = S[k] * dq[i] if par < 0 else ws[par, _V + k] + S[k] * dq[i]
-        c = ws[i, _C : _C + 6]
-        _mcross(v, S, c)
-        for k in range(6):
-            c[k] *= dq[i]
-        I = wm[i, 0]
-        h = ws[i, _T : _T + 6]
-        _matvec6(I, v, h)
-        pA = ws[i, _F : _F + 6]
-        for k in range(6):
-            pA[k] = 0.0
-        _fcross_add(v, h, pA)
-        IA = wm[i, 1]
-        for r in range(6):
-            for cc in range(6):
-                IA[r, cc] = I[r, cc]
-    # pass 2: articulated inertias and bias forces, leaves to base
+        qd = dq[i]
+        s0, s1, s2, s3, s4, s5 = (
+            ws[i, _S],
+            ws[i, _S + 1],
+            ws[i, _S + 2],
+            ws[i, _S + 3],
+            ws[i, _S + 4],
+            ws[i, _S + 5],
+        )
+        if par < 0:
+            wx, wy, wz, ux, uy, uz = s0 * qd, s1 * qd, s2 * qd, s3 * qd, s4 * qd, s5 * qd
+        else:
+            wx = ws[par, _V] + s0 * qd
+            wy = ws[par, _V + 1] + s1 * qd
+            wz = ws[par, _V + 2] + s2 * qd
+            ux = ws[par, _V + 3] + s3 * qd
+            uy = ws[par, _V + 4] + s4 * qd
+            uz = ws[par, _V + 5] + s5 * qd
+        ws[i, _V], ws[i, _V + 1], ws[i, _V + 2], ws[i, _V + 3], ws[i, _V + 4], ws[i, _V + 5] = (
+            wx,
+            wy,
+            wz,
+            ux,
+            uy,
+            uz,
+        )
+        # c = (v x S) qd
+        ws[i, _C] = (wy * s2 - wz * s1) * qd
+        ws[i, _C + 1] = (wz * s0 - wx * s2) * qd
+        ws[i, _C + 2] = (wx * s1 - wy * s0) * qd
+        ws[i, _C + 3] = (wy * s5 - wz * s4 + uy * s2 - uz * s1) * qd
+        ws[i, _C + 4] = (wz * s3 - wx * s5 + uz * s0 - ux * s2) * qd
+        ws[i, _C + 5] = (wx * s4 - wy * s3 + ux * s1 - uy * s0) * qd
+        nx, ny, nz, fx, fy, fz = _link_inertia(inert, ws, i, wm[i, 1])
+        # pA = v x* h
+        ws[i, _F] = wy * nz - wz * ny + uy * fz - uz * fy
+        ws[i, _F + 1] = wz * nx - wx * nz + uz * fx - ux * fz
+        ws[i, _F + 2] = wx * ny - wy * nx + ux * fy - uy * fx
+        ws[i, _F + 3] = wy * fz - wz * fy
+        ws[i, _F + 4] = wz * fx - wx * fz
+        ws[i, _F + 5] = wx * fy - wy * fx
     for i in range(n - 1, -1, -1):
-        S = ws[i, _S : _S + 6]
         IA = wm[i, 1]
-        U = ws[i, _U : _U + 6]
-        _matvec6(IA, S, U)
-        D = _dot6(S, U)
-        pA = ws[i, _F : _F + 6]
-        u = tau[i] - _dot6(S, pA)
+        s0, s1, s2, s3, s4, s5 = (
+            ws[i, _S],
+            ws[i, _S + 1],
+            ws[i, _S + 2],
+            ws[i, _S + 3],
+            ws[i, _S + 4],
+            ws[i, _S + 5],
+        )
+        c0, c1, c2, c3, c4, c5 = (
+            ws[i, _C],
+            ws[i, _C + 1],
+            ws[i, _C + 2],
+            ws[i, _C + 3],
+            ws[i, _C + 4],
+            ws[i, _C + 5],
+        )
+        a00, a01, a02, a03, a04, a05 = IA[0, 0], IA[0, 1], IA[0, 2], IA[0, 3], IA[0, 4], IA[0, 5]
+        a10, a11, a12, a13, a14, a15 = IA[1, 0], IA[1, 1], IA[1, 2], IA[1, 3], IA[1, 4], IA[1, 5]
+        a20, a21, a22, a23, a24, a25 = IA[2, 0], IA[2, 1], IA[2, 2], IA[2, 3], IA[2, 4], IA[2, 5]
+        a30, a31, a32, a33, a34, a35 = IA[3, 0], IA[3, 1], IA[3, 2], IA[3, 3], IA[3, 4], IA[3, 5]
+        a40, a41, a42, a43, a44, a45 = IA[4, 0], IA[4, 1], IA[4, 2], IA[4, 3], IA[4, 4], IA[4, 5]
+        a50, a51, a52, a53, a54, a55 = IA[5, 0], IA[5, 1], IA[5, 2], IA[5, 3], IA[5, 4], IA[5, 5]
+        u0 = a00 * s0 + a01 * s1 + a02 * s2 + a03 * s3 + a04 * s4 + a05 * s5
+        u1 = a10 * s0 + a11 * s1 + a12 * s2 + a13 * s3 + a14 * s4 + a15 * s5
+        u2 = a20 * s0 + a21 * s1 + a22 * s2 + a23 * s3 + a24 * s4 + a25 * s5
+        u3 = a30 * s0 + a31 * s1 + a32 * s2 + a33 * s3 + a34 * s4 + a35 * s5
+        u4 = a40 * s0 + a41 * s1 + a42 * s2 + a43 * s3 + a44 * s4 + a45 * s5
+        u5 = a50 * s0 + a51 * s1 + a52 * s2 + a53 * s3 + a54 * s4 + a55 * s5
+        p0 = a00 * c0 + a01 * c1 + a02 * c2 + a03 * c3 + a04 * c4 + a05 * c5
+        p1 = a10 * c0 + a11 * c1 + a12 * c2 + a13 * c3 + a14 * c4 + a15 * c5
+        p2 = a20 * c0 + a21 * c1 + a22 * c2 + a23 * c3 + a24 * c4 + a25 * c5
+        p3 = a30 * c0 + a31 * c1 + a32 * c2 + a33 * c3 + a34 * c4 + a35 * c5
+        p4 = a40 * c0 + a41 * c1 + a42 * c2 + a43 * c3 + a44 * c4 + a45 * c5
+        p5 = a50 * c0 + a51 * c1 + a52 * c2 + a53 * c3 + a54 * c4 + a55 * c5
+        D = s0 * u0 + s1 * u1 + s2 * u2 + s3 * u3 + s4 * u4 + s5 * u5
+        u = tau[i] - (
+            s0 * ws[i, _F + 0]
+            + s1 * ws[i, _F + 1]
+            + s2 * ws[i, _F + 2]
+            + s3 * ws[i, _F + 3]
+            + s4 * ws[i, _F + 4]
+            + s5 * ws[i, _F + 5]
+        )
         ws[i, _D] = D
         ws[i, _UU] = u
+        ws[i, _U + 0] = u0
+        ws[i, _U + 1] = u1
+        ws[i, _U + 2] = u2
+        ws[i, _U + 3] = u3
+        ws[i, _U + 4] = u4
+        ws[i, _U + 5] = u5
         par = ji[i, 0]
         if par >= 0:
             Dinv = 1.0 / D
-            c = ws[i, _C : _C + 6]
-            pa = ws[i, _T : _T + 6]
-            _matvec6(IA, c, pa)
-            # Ia c - U (U' c)/D + U u/D + pA
-            coef = (u - _dot6(U, c)) * Dinv
-            for r in range(6):
-                ws[par, _F + r] += pA[r] + pa[r] + U[r] * coef
-            for r in range(6):
-                ur = U[r] * Dinv
-                for cc in range(6):
-                    wm[par, 1, r, cc] += IA[r, cc] - ur * U[cc]
-    # pass 3: accelerations, base to leaves
+            coef = (u - (u0 * c0 + u1 * c1 + u2 * c2 + u3 * c3 + u4 * c4 + u5 * c5)) * Dinv
+            ws[par, _F + 0] += ws[i, _F + 0] + p0 + u0 * coef
+            ws[par, _F + 1] += ws[i, _F + 1] + p1 + u1 * coef
+            ws[par, _F + 2] += ws[i, _F + 2] + p2 + u2 * coef
+            ws[par, _F + 3] += ws[i, _F + 3] + p3 + u3 * coef
+            ws[par, _F + 4] += ws[i, _F + 4] + p4 + u4 * coef
+            ws[par, _F + 5] += ws[i, _F + 5] + p5 + u5 * coef
+            IP = wm[par, 1]
+            v0 = u0 * Dinv
+            v1 = u1 * Dinv
+            v2 = u2 * Dinv
+            v3 = u3 * Dinv
+            v4 = u4 * Dinv
+            v5 = u5 * Dinv
+            IP[0, 0] += a00 - v0 * u0
+            x = a01 - v0 * u1
+            IP[0, 1] += x
+            IP[1, 0] += x
+            x = a02 - v0 * u2
+            IP[0, 2] += x
+            IP[2, 0] += x
+            x = a03 - v0 * u3
+            IP[0, 3] += x
+            IP[3, 0] += x
+            x = a04 - v0 * u4
+            IP[0, 4] += x
+            IP[4, 0] += x
+            x = a05 - v0 * u5
+            IP[0, 5] += x
+            IP[5, 0] += x
+            IP[1, 1] += a11 - v1 * u1
+            x = a12 - v1 * u2
+            IP[1, 2] += x
+            IP[2, 1] += x
+            x = a13 - v1 * u3
+            IP[1, 3] += x
+            IP[3, 1] += x
+            x = a14 - v1 * u4
+            IP[1, 4] += x
+            IP[4, 1] += x
+            x = a15 - v1 * u5
+            IP[1, 5] += x
+            IP[5, 1] += x
+            IP[2, 2] += a22 - v2 * u2
+            x = a23 - v2 * u3
+            IP[2, 3] += x
+            IP[3, 2] += x
+            x = a24 - v2 * u4
+            IP[2, 4] += x
+            IP[4, 2] += x
+            x = a25 - v2 * u5
+            IP[2, 5] += x
+            IP[5, 2] += x
+            IP[3, 3] += a33 - v3 * u3
+            x = a34 - v3 * u4
+            IP[3, 4] += x
+            IP[4, 3] += x
+            x = a35 - v3 * u5
+            IP[3, 5] += x
+            IP[5, 3] += x
+            IP[4, 4] += a44 - v4 * u4
+            x = a45 - v4 * u5
+            IP[4, 5] += x
+            IP[5, 4] += x
+            IP[5, 5] += a55 - v5 * u5
     for i in range(n):
         par = ji[i, 0]
-        a = ws[i, _A : _A + 6]
-        c = ws[i, _C : _C + 6]
         if par < 0:
-            for k in range(6):
-                a[k] = c[k]
-            a[3] -= grav[0]
-            a[4] -= grav[1]
-            a[5] -= grav[2]
+            a0, a1, a2 = ws[i, _C], ws[i, _C + 1], ws[i, _C + 2]
+            a3, a4, a5 = ws[i, _C + 3] - grav[0], ws[i, _C + 4] - grav[1], ws[i, _C + 5] - grav[2]
         else:
-            for k in range(6):
-                a[k] = ws[par, _A + k] + c[k]
-        qdd = (ws[i, _UU] - _dot6(ws[i, _U : _U + 6], a)) / ws[i, _D]
+            a0 = ws[par, _A] + ws[i, _C]
+            a1 = ws[par, _A + 1] + ws[i, _C + 1]
+            a2 = ws[par, _A + 2] + ws[i, _C + 2]
+            a3 = ws[par, _A + 3] + ws[i, _C + 3]
+            a4 = ws[par, _A + 4] + ws[i, _C + 4]
+            a5 = ws[par, _A + 5] + ws[i, _C + 5]
+        Ua = (
+            ws[i, _U] * a0
+            + ws[i, _U + 1] * a1
+            + ws[i, _U + 2] * a2
+            + ws[i, _U + 3] * a3
+            + ws[i, _U + 4] * a4
+            + ws[i, _U + 5] * a5
+        )
+        qdd = (ws[i, _UU] - Ua) / ws[i, _D]
         ddq[i] = qdd
-        for k in range(6):
-            a[k] += ws[i, _S + k] * qdd
+        ws[i, _A] = a0 + ws[i, _S] * qdd
+        ws[i, _A + 1] = a1 + ws[i, _S + 1] * qdd
+        ws[i, _A + 2] = a2 + ws[i, _S + 2] * qdd
+        ws[i, _A + 3] = a3 + ws[i, _S + 3] * qdd
+        ws[i, _A + 4] = a4 + ws[i, _S + 4] * qdd
+        ws[i, _A + 5] = a5 + ws[i, _S + 5] * qdd
 
 
 @njit(cache=True, _nrt=False)
