@@ -48,6 +48,24 @@ def _loop_rnea(ji, jf, inert, grav, Q, DQ, TAU, tau, ws, wm) -> float:
     return s
 
 
+@njit(cache=True, _nrt=False)
+def _loop_kin(ji, jf, Q, ws) -> float:
+    s = 0.0
+    for k in range(Q.shape[0]):
+        rk.kinematics(ji, jf, Q[k], ws)
+        s += ws[0, 0]
+    return s
+
+
+@njit(cache=True, _nrt=False)
+def _loop_aba_passes(ji, inert, grav, DQ, TAU, ddq, ws, wm) -> float:
+    s = 0.0
+    for k in range(DQ.shape[0]):
+        rk.aba_after_kinematics(ji, inert, grav, DQ[k], TAU[k], ddq, ws, wm)
+        s += ddq[0]
+    return s
+
+
 def _best(fn, repeats: int) -> float:
     best = np.inf
     for _ in range(repeats):
@@ -78,6 +96,8 @@ def main() -> None:
     _loop_aba(ji, jf, inert, grav, Q[:2], DQ[:2], TAU[:2], ddq, ws, wm)
     _loop_crba(ji, jf, inert, grav, Q[:2], DQ[:2], TAU[:2], ddq, M, ws, wm)
     _loop_rnea(ji, jf, inert, grav, Q[:2], DQ[:2], TAU[:2], ddq, ws, wm)
+    _loop_kin(ji, jf, Q[:2], ws)
+    _loop_aba_passes(ji, inert, grav, DQ[:2], TAU[:2], ddq, ws, wm)
 
     model = pin.buildModelFromUrdf(str(robot_urdf_path(args.robot)))
     locked = ROBOTS[args.robot].locked
@@ -103,6 +123,11 @@ def main() -> None:
         ),
         "teleopsim RNEA (inverse dynamics), compiled loop": (
             lambda: _loop_rnea(ji, jf, inert, grav, Q, DQ, TAU, ddq, ws, wm),
+            N,
+        ),
+        "forward kinematics alone": (lambda: _loop_kin(ji, jf, Q, ws), N),
+        "ABA passes alone (kinematics shared)": (
+            lambda: _loop_aba_passes(ji, inert, grav, DQ, TAU, ddq, ws, wm),
             N,
         ),
         "Pinocchio pin.aba from Python": (pin_aba, Np),

@@ -262,6 +262,75 @@ def _body_inertias(inert: np.ndarray, ws: np.ndarray, wm: np.ndarray) -> None:
 
 
 # --------------------------------------------------------------------------- dynamics
+@njit(cache=True, _nrt=False, inline="always")
+def _link_com_inertia(
+    inert: np.ndarray, ws: np.ndarray, i: int
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+    """``(m, cx, cy, cz, I00, I01, I02, I11, I12, I22)`` of link ``i`` in the base frame.
+
+    The centre of mass ``c`` and the rotational inertia about it, ``R Ic R'``, after
+    :func:`kinematics`.
+    """
+    m = inert[i, 0]
+    r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
+    r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
+    r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
+    lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
+    cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
+    cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
+    cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
+    i00, i11, i22 = inert[i, 4], inert[i, 5], inert[i, 6]
+    i01, i02, i12 = inert[i, 7], inert[i, 8], inert[i, 9]
+    b00 = r00 * i00 + r01 * i01 + r02 * i02
+    b01 = r00 * i01 + r01 * i11 + r02 * i12
+    b02 = r00 * i02 + r01 * i12 + r02 * i22
+    b10 = r10 * i00 + r11 * i01 + r12 * i02
+    b11 = r10 * i01 + r11 * i11 + r12 * i12
+    b12 = r10 * i02 + r11 * i12 + r12 * i22
+    b20 = r20 * i00 + r21 * i01 + r22 * i02
+    b21 = r20 * i01 + r21 * i11 + r22 * i12
+    b22 = r20 * i02 + r21 * i12 + r22 * i22
+    w00 = b00 * r00 + b01 * r01 + b02 * r02
+    w01 = b00 * r10 + b01 * r11 + b02 * r12
+    w02 = b00 * r20 + b01 * r21 + b02 * r22
+    w11 = b10 * r10 + b11 * r11 + b12 * r12
+    w12 = b10 * r20 + b11 * r21 + b12 * r22
+    w22 = b20 * r20 + b21 * r21 + b22 * r22
+    return m, cx, cy, cz, w00, w01, w02, w11, w12, w22
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _inertia_times(
+    m: float,
+    cx: float,
+    cy: float,
+    cz: float,
+    w00: float,
+    w01: float,
+    w02: float,
+    w11: float,
+    w12: float,
+    w22: float,
+    xx: float,
+    xy: float,
+    xz: float,
+    ox: float,
+    oy: float,
+    oz: float,
+) -> tuple[float, float, float, float, float, float]:
+    """A link's spatial inertia times the motion ``(x; o)``, from its structure (RBDA 2.63).
+
+    ``h = m (o + x times c)`` and ``(Ic x + c times h; h)``: 30 flops instead of 72.
+    """
+    hx = m * (ox + xy * cz - xz * cy)
+    hy = m * (oy + xz * cx - xx * cz)
+    hz = m * (oz + xx * cy - xy * cx)
+    nx = w00 * xx + w01 * xy + w02 * xz + cy * hz - cz * hy
+    ny = w01 * xx + w11 * xy + w12 * xz + cz * hx - cx * hz
+    nz = w02 * xx + w12 * xy + w22 * xz + cx * hy - cy * hx
+    return nx, ny, nz, hx, hy, hz
+
+
 @njit(cache=True, _nrt=False)
 def rnea(
     ji: np.ndarray,
@@ -278,44 +347,99 @@ def rnea(
     """Inverse dynamics ``tau = M(q) ddq + C(q, dq) dq + G(q)`` (RNEA, RBDA Table 5.1).
 
     Gravity enters as the base's acceleration ``-grav``. With ``ddq = 0`` this gives the
-    nonlinear effects ``C dq + G``; ``tau`` (N m or N) has shape (n,).
+    nonlinear effects ``C dq + G``; ``tau`` (N m or N) has shape (n,). ``tau`` may be ``ddq``
+    itself (every ``ddq[i]`` is read before any ``tau[i]`` is written). ``wm`` is unused (kept
+    so that every dynamics kernel takes the same workspaces).
+    """
+    kinematics(ji, jf, q, ws)
+    rnea_after_kinematics(ji, inert, grav, dq, ddq, tau, ws)
+
+
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
+def rnea_after_kinematics(
+    ji: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    dq: np.ndarray,
+    ddq: np.ndarray,
+    tau: np.ndarray,
+    ws: np.ndarray,
+) -> None:
+    """:func:`rnea` on the kinematics already in ``ws`` (:func:`kinematics` at the same ``q``).
+
+    Lets the loop share one forward kinematics between the plant and the controller's nominal
+    model. Written out in scalars, with the link inertias applied from their structure.
     """
     n = ji.shape[0]
-    kinematics(ji, jf, q, ws)
-    _body_inertias(inert, ws, wm)
     for i in range(n):
         par = ji[i, 0]
-        S = ws[i, _S : _S + 6]
-        v = ws[i, _V : _V + 6]
-        a = ws[i, _A : _A + 6]
-        for k in range(6):
-            if par < 0:
-                v[k] = S[k] * dq[i]
-                a[k] = S[k] * ddq[i]
-            else:
-                v[k] = ws[par, _V + k] + S[k] * dq[i]
-                a[k] = ws[par, _A + k] + S[k] * ddq[i]
+        qd = dq[i]
+        qdd = ddq[i]
+        s0, s1, s2 = ws[i, _S], ws[i, _S + 1], ws[i, _S + 2]
+        s3, s4, s5 = ws[i, _S + 3], ws[i, _S + 4], ws[i, _S + 5]
         if par < 0:
-            a[3] -= grav[0]
-            a[4] -= grav[1]
-            a[5] -= grav[2]
-        t = ws[i, _T : _T + 6]
-        _mcross(v, S, t)
-        for k in range(6):
-            a[k] += t[k] * dq[i]
-        f = ws[i, _F : _F + 6]
-        I = wm[i, 0]
-        _matvec6(I, a, f)
-        h = ws[i, _T2 : _T2 + 6]
-        _matvec6(I, v, h)
-        _fcross_add(v, h, f)
+            wx, wy, wz, ux, uy, uz = s0 * qd, s1 * qd, s2 * qd, s3 * qd, s4 * qd, s5 * qd
+            a0, a1, a2 = s0 * qdd, s1 * qdd, s2 * qdd
+            a3 = s3 * qdd - grav[0]
+            a4 = s4 * qdd - grav[1]
+            a5 = s5 * qdd - grav[2]
+        else:
+            wx = ws[par, _V] + s0 * qd
+            wy = ws[par, _V + 1] + s1 * qd
+            wz = ws[par, _V + 2] + s2 * qd
+            ux = ws[par, _V + 3] + s3 * qd
+            uy = ws[par, _V + 4] + s4 * qd
+            uz = ws[par, _V + 5] + s5 * qd
+            a0 = ws[par, _A] + s0 * qdd
+            a1 = ws[par, _A + 1] + s1 * qdd
+            a2 = ws[par, _A + 2] + s2 * qdd
+            a3 = ws[par, _A + 3] + s3 * qdd
+            a4 = ws[par, _A + 4] + s4 * qdd
+            a5 = ws[par, _A + 5] + s5 * qdd
+        # velocity product (v x S) qd
+        a0 += (wy * s2 - wz * s1) * qd
+        a1 += (wz * s0 - wx * s2) * qd
+        a2 += (wx * s1 - wy * s0) * qd
+        a3 += (wy * s5 - wz * s4 + uy * s2 - uz * s1) * qd
+        a4 += (wz * s3 - wx * s5 + uz * s0 - ux * s2) * qd
+        a5 += (wx * s4 - wy * s3 + ux * s1 - uy * s0) * qd
+        ws[i, _V], ws[i, _V + 1], ws[i, _V + 2] = wx, wy, wz
+        ws[i, _V + 3], ws[i, _V + 4], ws[i, _V + 5] = ux, uy, uz
+        ws[i, _A], ws[i, _A + 1], ws[i, _A + 2] = a0, a1, a2
+        ws[i, _A + 3], ws[i, _A + 4], ws[i, _A + 5] = a3, a4, a5
+        m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
+        f0, f1, f2, f3, f4, f5 = _inertia_times(
+            m, cx, cy, cz, w00, w01, w02, w11, w12, w22, a0, a1, a2, a3, a4, a5
+        )
+        nx, ny, nz, hx, hy, hz = _inertia_times(
+            m, cx, cy, cz, w00, w01, w02, w11, w12, w22, wx, wy, wz, ux, uy, uz
+        )
+        # f = I a + v x* (I v)
+        ws[i, _F] = f0 + wy * nz - wz * ny + uy * hz - uz * hy
+        ws[i, _F + 1] = f1 + wz * nx - wx * nz + uz * hx - ux * hz
+        ws[i, _F + 2] = f2 + wx * ny - wy * nx + ux * hy - uy * hx
+        ws[i, _F + 3] = f3 + wy * hz - wz * hy
+        ws[i, _F + 4] = f4 + wz * hx - wx * hz
+        ws[i, _F + 5] = f5 + wx * hy - wy * hx
     for i in range(n - 1, -1, -1):
-        f = ws[i, _F : _F + 6]
-        tau[i] = _dot6(ws[i, _S : _S + 6], f)
+        f0, f1, f2 = ws[i, _F], ws[i, _F + 1], ws[i, _F + 2]
+        f3, f4, f5 = ws[i, _F + 3], ws[i, _F + 4], ws[i, _F + 5]
+        tau[i] = (
+            ws[i, _S] * f0
+            + ws[i, _S + 1] * f1
+            + ws[i, _S + 2] * f2
+            + ws[i, _S + 3] * f3
+            + ws[i, _S + 4] * f4
+            + ws[i, _S + 5] * f5
+        )
         par = ji[i, 0]
         if par >= 0:
-            for k in range(6):
-                ws[par, _F + k] += f[k]
+            ws[par, _F] += f0
+            ws[par, _F + 1] += f1
+            ws[par, _F + 2] += f2
+            ws[par, _F + 3] += f3
+            ws[par, _F + 4] += f4
+            ws[par, _F + 5] += f5
 
 
 @njit(cache=True, _nrt=False)
@@ -459,7 +583,8 @@ def forward_dynamics_crba(
     rnea(ji, jf, inert, grav, q, dq, ddq, ddq, ws, wm)
     for i in range(n):
         ddq[i] = tau[i] - ddq[i]
-    # CRBA on the kinematics and inertias rnea left in the workspaces
+    _body_inertias(inert, ws, wm)
+    # CRBA on the kinematics rnea left in the workspaces
     for i in range(n):
         for r in range(6):
             for c in range(6):
@@ -481,37 +606,15 @@ def forward_dynamics_crba(
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _link_inertia(inert, ws, i, I):
+def _link_inertia(
+    inert: np.ndarray, ws: np.ndarray, i: int, I: np.ndarray
+) -> tuple[float, float, float, float, float, float]:
     """Spatial inertia of link ``i`` in the base frame into ``I`` (6, 6); returns ``I v``.
 
     ``v`` is the link's spatial velocity, already in ``ws[i, 18:24]``; the momentum is
     ``(Ic w + c x h; h)``, ``h = m (v_o + w x c)``, without the 6x6 product.
     """
-    m = inert[i, 0]
-    r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
-    r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
-    r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
-    lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
-    cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
-    cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
-    cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
-    i00, i11, i22 = inert[i, 4], inert[i, 5], inert[i, 6]
-    i01, i02, i12 = inert[i, 7], inert[i, 8], inert[i, 9]
-    b00 = r00 * i00 + r01 * i01 + r02 * i02
-    b01 = r00 * i01 + r01 * i11 + r02 * i12
-    b02 = r00 * i02 + r01 * i12 + r02 * i22
-    b10 = r10 * i00 + r11 * i01 + r12 * i02
-    b11 = r10 * i01 + r11 * i11 + r12 * i12
-    b12 = r10 * i02 + r11 * i12 + r12 * i22
-    b20 = r20 * i00 + r21 * i01 + r22 * i02
-    b21 = r20 * i01 + r21 * i11 + r22 * i12
-    b22 = r20 * i02 + r21 * i12 + r22 * i22
-    w00 = b00 * r00 + b01 * r01 + b02 * r02
-    w01 = b00 * r10 + b01 * r11 + b02 * r12
-    w02 = b00 * r20 + b01 * r21 + b02 * r22
-    w11 = b10 * r10 + b11 * r11 + b12 * r12
-    w12 = b10 * r20 + b11 * r21 + b12 * r22
-    w22 = b20 * r20 + b21 * r21 + b22 * r22
+    m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
     mx, my, mz = m * cx, m * cy, m * cz
     I[0, 0] = w00 + my * cy + mz * cz
     I[1, 1] = w11 + mx * cx + mz * cz
@@ -527,16 +630,24 @@ def _link_inertia(inert, ws, i, I):
     I[3, 2], I[4, 2], I[5, 2] = -my, mx, 0.0
     I[3, 3], I[4, 4], I[5, 5] = m, m, m
     I[3, 4] = I[3, 5] = I[4, 3] = I[4, 5] = I[5, 3] = I[5, 4] = 0.0
-    # momentum h = I v (structured): vc = vo + w x c, h_lin = m vc, h_ang = Icw w + c x h_lin
-    wx, wy, wz = ws[i, _V], ws[i, _V + 1], ws[i, _V + 2]
-    vcx = ws[i, _V + 3] + wy * cz - wz * cy
-    vcy = ws[i, _V + 4] + wz * cx - wx * cz
-    vcz = ws[i, _V + 5] + wx * cy - wy * cx
-    hx, hy, hz = m * vcx, m * vcy, m * vcz
-    ax = w00 * wx + w01 * wy + w02 * wz + cy * hz - cz * hy
-    ay = w01 * wx + w11 * wy + w12 * wz + cz * hx - cx * hz
-    az = w02 * wx + w12 * wy + w22 * wz + cx * hy - cy * hx
-    return ax, ay, az, hx, hy, hz
+    return _inertia_times(
+        m,
+        cx,
+        cy,
+        cz,
+        w00,
+        w01,
+        w02,
+        w11,
+        w12,
+        w22,
+        ws[i, _V],
+        ws[i, _V + 1],
+        ws[i, _V + 2],
+        ws[i, _V + 3],
+        ws[i, _V + 4],
+        ws[i, _V + 5],
+    )
 
 
 @njit(cache=True, _nrt=False, fastmath=_FASTMATH)
@@ -562,8 +673,23 @@ def aba(
     reassociation and contraction (FMA) flags of :data:`_FASTMATH`, which make it about 1.5x
     faster than the plain loops; non-finite values still propagate (no ``nnan``/``ninf``).
     """
-    n = ji.shape[0]
     kinematics(ji, jf, q, ws)
+    aba_after_kinematics(ji, inert, grav, dq, tau, ddq, ws, wm)
+
+
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
+def aba_after_kinematics(
+    ji: np.ndarray,
+    inert: np.ndarray,
+    grav: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    ddq: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """:func:`aba` on the kinematics already in ``ws`` (:func:`kinematics` at the same ``q``)."""
+    n = ji.shape[0]
     for i in range(n):
         par = ji[i, 0]
         qd = dq[i]
