@@ -61,8 +61,9 @@ _UU = 49  # u = tau - S' pA
 _CW = 50  # 50:53 centre of mass in the base frame
 _T = 53  # 53:59 scratch 6-vector
 _T2 = 59  # 59:65 scratch 6-vector
+_IC = 65  # 65:75 composite inertia (m, m c, I about the origin: xx yy zz xy xz yz)
 #: Number of columns of ``ws``.
-NW = 65
+NW = 75
 
 #: Floating-point flags of the hot kernels: FMA contraction and reassociation, but no
 #: ``nnan``/``ninf``, so that a diverging state still shows as non-finite.
@@ -499,6 +500,80 @@ def mass_matrix(
     """Joint-space mass matrix ``M(q)``, shape (n, n), by the CRBA (RBDA Table 6.2).
 
     In the base frame the composite inertia of a subtree is the plain sum of its links'
+    inertias, ``Ic_i = I_i + sum_children Ic_c``, and ``M_ji = S_j' Ic_i S_i`` for every
+    ancestor ``j`` of ``i``. ``wm`` is unused (every dynamics kernel takes both workspaces).
+    """
+    kinematics(ji, jf, q, ws)
+    mass_matrix_after_kinematics(ji, inert, M, ws)
+
+
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
+def mass_matrix_after_kinematics(
+    ji: np.ndarray, inert: np.ndarray, M: np.ndarray, ws: np.ndarray
+) -> None:
+    """:func:`mass_matrix` on the kinematics already in ``ws``.
+
+    Composite inertias are summed as their ten parameters (mass, first moment ``m c`` and the
+    rotational inertia about the base origin, ``ws[i, 65:75]``) and applied to ``S_i`` from
+    their structure, ``(Io w + h x o; m o + w x h)``.
+    """
+    n = ji.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = 0.0  # entries of joints on different branches (none in a serial chain)
+        m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
+        mx, my, mz = m * cx, m * cy, m * cz
+        ws[i, _IC] = m
+        ws[i, _IC + 1], ws[i, _IC + 2], ws[i, _IC + 3] = mx, my, mz
+        ws[i, _IC + 4] = w00 + my * cy + mz * cz
+        ws[i, _IC + 5] = w11 + mx * cx + mz * cz
+        ws[i, _IC + 6] = w22 + mx * cx + my * cy
+        ws[i, _IC + 7] = w01 - mx * cy
+        ws[i, _IC + 8] = w02 - mx * cz
+        ws[i, _IC + 9] = w12 - my * cz
+    for i in range(n - 1, -1, -1):
+        par = ji[i, 0]
+        if par >= 0:
+            for k in range(10):
+                ws[par, _IC + k] += ws[i, _IC + k]
+        m = ws[i, _IC]
+        hx, hy, hz = ws[i, _IC + 1], ws[i, _IC + 2], ws[i, _IC + 3]
+        o00, o11, o22 = ws[i, _IC + 4], ws[i, _IC + 5], ws[i, _IC + 6]
+        o01, o02, o12 = ws[i, _IC + 7], ws[i, _IC + 8], ws[i, _IC + 9]
+        wx, wy, wz = ws[i, _S], ws[i, _S + 1], ws[i, _S + 2]
+        ox, oy, oz = ws[i, _S + 3], ws[i, _S + 4], ws[i, _S + 5]
+        f0 = o00 * wx + o01 * wy + o02 * wz + hy * oz - hz * oy
+        f1 = o01 * wx + o11 * wy + o12 * wz + hz * ox - hx * oz
+        f2 = o02 * wx + o12 * wy + o22 * wz + hx * oy - hy * ox
+        f3 = m * ox + wy * hz - wz * hy
+        f4 = m * oy + wz * hx - wx * hz
+        f5 = m * oz + wx * hy - wy * hx
+        j = i
+        while j >= 0:
+            M[j, i] = M[i, j] = (
+                ws[j, _S] * f0
+                + ws[j, _S + 1] * f1
+                + ws[j, _S + 2] * f2
+                + ws[j, _S + 3] * f3
+                + ws[j, _S + 4] * f4
+                + ws[j, _S + 5] * f5
+            )
+            j = ji[j, 0]
+
+
+@njit(cache=True, _nrt=False)
+def _mass_matrix_6x6(
+    ji: np.ndarray,
+    jf: np.ndarray,
+    inert: np.ndarray,
+    q: np.ndarray,
+    M: np.ndarray,
+    ws: np.ndarray,
+    wm: np.ndarray,
+) -> None:
+    """:func:`mass_matrix` with 6x6 composite inertias, kept in ``wm[:, 1]`` for :func:`coriolis`.
+
+    In the base frame the composite inertia of a subtree is the plain sum of its links'
     inertias, ``Ic_i = I_i + sum_children Ic_c`` (kept in ``wm[i, 1]``), and
     ``M_ji = S_j' Ic_i S_i`` for every ancestor ``j`` of ``i``.
     """
@@ -577,31 +652,14 @@ def forward_dynamics_crba(
     ``M`` (n, n) is a workspace (it receives the Cholesky factor).
     """
     n = ji.shape[0]
+    kinematics(ji, jf, q, ws)
     for i in range(n):
         ddq[i] = 0.0
-    # bias C dq + G into ddq (rnea reads every ddq[i] before it writes any tau[i])
-    rnea(ji, jf, inert, grav, q, dq, ddq, ddq, ws, wm)
+    # bias C dq + G into ddq (the RNEA reads every ddq[i] before it writes any tau[i])
+    rnea_after_kinematics(ji, inert, grav, dq, ddq, ddq, ws)
     for i in range(n):
         ddq[i] = tau[i] - ddq[i]
-    _body_inertias(inert, ws, wm)
-    # CRBA on the kinematics rnea left in the workspaces
-    for i in range(n):
-        for r in range(6):
-            for c in range(6):
-                wm[i, 1, r, c] = wm[i, 0, r, c]
-    for i in range(n - 1, -1, -1):
-        par = ji[i, 0]
-        Ic = wm[i, 1]
-        if par >= 0:
-            for r in range(6):
-                for c in range(6):
-                    wm[par, 1, r, c] += Ic[r, c]
-        F = ws[i, _U : _U + 6]
-        _matvec6(Ic, ws[i, _S : _S + 6], F)
-        j = i
-        while j >= 0:
-            M[j, i] = M[i, j] = _dot6(ws[j, _S : _S + 6], F)
-            j = ji[j, 0]
+    mass_matrix_after_kinematics(ji, inert, M, ws)
     cholesky_solve(M, ddq, ddq)
 
 
@@ -913,7 +971,9 @@ def coriolis(
     (n, n) is a workspace for one ``dM/dq_k``. Requires a serial chain (``ji[i, 0] == i - 1``).
     """
     n = ji.shape[0]
-    mass_matrix(ji, jf, inert, q, C, ws, wm)  # composite inertias in wm[:, 1], Ic S in ws[:, _U]
+    _mass_matrix_6x6(
+        ji, jf, inert, q, C, ws, wm
+    )  # composite inertias in wm[:, 1], Ic S in ws[:, _U]
     for i in range(n):
         for j in range(n):
             Mdot[i, j] = 0.0
