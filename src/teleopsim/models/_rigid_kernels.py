@@ -62,8 +62,9 @@ _CW = 50  # 50:53 centre of mass in the base frame
 _T = 53  # 53:59 scratch 6-vector
 _T2 = 59  # 59:65 scratch 6-vector
 _IC = 65  # 65:75 composite inertia (m, m c, I about the origin: xx yy zz xy xz yz)
+_IA = 75  # 75:96 articulated inertia, upper triangle of the 6x6 row by row
 #: Number of columns of ``ws``.
-NW = 75
+NW = 96
 
 #: Floating-point flags of the hot kernels: FMA contraction and reassociation, but no
 #: ``nnan``/``ninf``, so that a diverging state still shows as non-finite.
@@ -663,51 +664,6 @@ def forward_dynamics_crba(
     cholesky_solve(M, ddq, ddq)
 
 
-@njit(cache=True, _nrt=False, inline="always")
-def _link_inertia(
-    inert: np.ndarray, ws: np.ndarray, i: int, I: np.ndarray
-) -> tuple[float, float, float, float, float, float]:
-    """Spatial inertia of link ``i`` in the base frame into ``I`` (6, 6); returns ``I v``.
-
-    ``v`` is the link's spatial velocity, already in ``ws[i, 18:24]``; the momentum is
-    ``(Ic w + c x h; h)``, ``h = m (v_o + w x c)``, without the 6x6 product.
-    """
-    m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
-    mx, my, mz = m * cx, m * cy, m * cz
-    I[0, 0] = w00 + my * cy + mz * cz
-    I[1, 1] = w11 + mx * cx + mz * cz
-    I[2, 2] = w22 + mx * cx + my * cy
-    I[0, 1] = I[1, 0] = w01 - mx * cy
-    I[0, 2] = I[2, 0] = w02 - mx * cz
-    I[1, 2] = I[2, 1] = w12 - my * cz
-    I[0, 3], I[0, 4], I[0, 5] = 0.0, -mz, my
-    I[1, 3], I[1, 4], I[1, 5] = mz, 0.0, -mx
-    I[2, 3], I[2, 4], I[2, 5] = -my, mx, 0.0
-    I[3, 0], I[4, 0], I[5, 0] = 0.0, -mz, my
-    I[3, 1], I[4, 1], I[5, 1] = mz, 0.0, -mx
-    I[3, 2], I[4, 2], I[5, 2] = -my, mx, 0.0
-    I[3, 3], I[4, 4], I[5, 5] = m, m, m
-    I[3, 4] = I[3, 5] = I[4, 3] = I[4, 5] = I[5, 3] = I[5, 4] = 0.0
-    return _inertia_times(
-        m,
-        cx,
-        cy,
-        cz,
-        w00,
-        w01,
-        w02,
-        w11,
-        w12,
-        w22,
-        ws[i, _V],
-        ws[i, _V + 1],
-        ws[i, _V + 2],
-        ws[i, _V + 3],
-        ws[i, _V + 4],
-        ws[i, _V + 5],
-    )
-
-
 @njit(cache=True, _nrt=False, fastmath=_FASTMATH)
 def aba(
     ji: np.ndarray,
@@ -746,7 +702,11 @@ def aba_after_kinematics(
     ws: np.ndarray,
     wm: np.ndarray,
 ) -> None:
-    """:func:`aba` on the kinematics already in ``ws`` (:func:`kinematics` at the same ``q``)."""
+    """:func:`aba` on the kinematics already in ``ws`` (:func:`kinematics` at the same ``q``).
+
+    The articulated inertias are kept packed, the upper triangle of each symmetric 6x6 in
+    ``ws[i, 75:96]`` row by row; ``wm`` is unused.
+    """
     n = ji.shape[0]
     for i in range(n):
         par = ji[i, 0]
@@ -783,7 +743,32 @@ def aba_after_kinematics(
         ws[i, _C + 3] = (wy * s5 - wz * s4 + uy * s2 - uz * s1) * qd
         ws[i, _C + 4] = (wz * s3 - wx * s5 + uz * s0 - ux * s2) * qd
         ws[i, _C + 5] = (wx * s4 - wy * s3 + ux * s1 - uy * s0) * qd
-        nx, ny, nz, fx, fy, fz = _link_inertia(inert, ws, i, wm[i, 1])
+        m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
+        mx, my, mz = m * cx, m * cy, m * cz
+        ws[i, _IA + 0] = w00 + my * cy + mz * cz
+        ws[i, _IA + 1] = w01 - mx * cy
+        ws[i, _IA + 2] = w02 - mx * cz
+        ws[i, _IA + 3] = 0.0
+        ws[i, _IA + 4] = -mz
+        ws[i, _IA + 5] = my
+        ws[i, _IA + 6] = w11 + mx * cx + mz * cz
+        ws[i, _IA + 7] = w12 - my * cz
+        ws[i, _IA + 8] = mz
+        ws[i, _IA + 9] = 0.0
+        ws[i, _IA + 10] = -mx
+        ws[i, _IA + 11] = w22 + mx * cx + my * cy
+        ws[i, _IA + 12] = -my
+        ws[i, _IA + 13] = mx
+        ws[i, _IA + 14] = 0.0
+        ws[i, _IA + 15] = m
+        ws[i, _IA + 16] = 0.0
+        ws[i, _IA + 17] = 0.0
+        ws[i, _IA + 18] = m
+        ws[i, _IA + 19] = 0.0
+        ws[i, _IA + 20] = m
+        nx, ny, nz, fx, fy, fz = _inertia_times(
+            m, cx, cy, cz, w00, w01, w02, w11, w12, w22, wx, wy, wz, ux, uy, uz
+        )
         # pA = v x* h
         ws[i, _F] = wy * nz - wz * ny + uy * fz - uz * fy
         ws[i, _F + 1] = wz * nx - wx * nz + uz * fx - ux * fz
@@ -792,41 +777,43 @@ def aba_after_kinematics(
         ws[i, _F + 4] = wz * fx - wx * fz
         ws[i, _F + 5] = wx * fy - wy * fx
     for i in range(n - 1, -1, -1):
-        IA = wm[i, 1]
-        s0, s1, s2, s3, s4, s5 = (
-            ws[i, _S],
-            ws[i, _S + 1],
-            ws[i, _S + 2],
-            ws[i, _S + 3],
-            ws[i, _S + 4],
-            ws[i, _S + 5],
-        )
-        c0, c1, c2, c3, c4, c5 = (
-            ws[i, _C],
-            ws[i, _C + 1],
-            ws[i, _C + 2],
-            ws[i, _C + 3],
-            ws[i, _C + 4],
-            ws[i, _C + 5],
-        )
-        a00, a01, a02, a03, a04, a05 = IA[0, 0], IA[0, 1], IA[0, 2], IA[0, 3], IA[0, 4], IA[0, 5]
-        a10, a11, a12, a13, a14, a15 = IA[1, 0], IA[1, 1], IA[1, 2], IA[1, 3], IA[1, 4], IA[1, 5]
-        a20, a21, a22, a23, a24, a25 = IA[2, 0], IA[2, 1], IA[2, 2], IA[2, 3], IA[2, 4], IA[2, 5]
-        a30, a31, a32, a33, a34, a35 = IA[3, 0], IA[3, 1], IA[3, 2], IA[3, 3], IA[3, 4], IA[3, 5]
-        a40, a41, a42, a43, a44, a45 = IA[4, 0], IA[4, 1], IA[4, 2], IA[4, 3], IA[4, 4], IA[4, 5]
-        a50, a51, a52, a53, a54, a55 = IA[5, 0], IA[5, 1], IA[5, 2], IA[5, 3], IA[5, 4], IA[5, 5]
+        s0, s1, s2 = ws[i, _S], ws[i, _S + 1], ws[i, _S + 2]
+        s3, s4, s5 = ws[i, _S + 3], ws[i, _S + 4], ws[i, _S + 5]
+        c0, c1, c2 = ws[i, _C], ws[i, _C + 1], ws[i, _C + 2]
+        c3, c4, c5 = ws[i, _C + 3], ws[i, _C + 4], ws[i, _C + 5]
+        a00 = ws[i, _IA + 0]
+        a01 = ws[i, _IA + 1]
+        a02 = ws[i, _IA + 2]
+        a03 = ws[i, _IA + 3]
+        a04 = ws[i, _IA + 4]
+        a05 = ws[i, _IA + 5]
+        a11 = ws[i, _IA + 6]
+        a12 = ws[i, _IA + 7]
+        a13 = ws[i, _IA + 8]
+        a14 = ws[i, _IA + 9]
+        a15 = ws[i, _IA + 10]
+        a22 = ws[i, _IA + 11]
+        a23 = ws[i, _IA + 12]
+        a24 = ws[i, _IA + 13]
+        a25 = ws[i, _IA + 14]
+        a33 = ws[i, _IA + 15]
+        a34 = ws[i, _IA + 16]
+        a35 = ws[i, _IA + 17]
+        a44 = ws[i, _IA + 18]
+        a45 = ws[i, _IA + 19]
+        a55 = ws[i, _IA + 20]
         u0 = a00 * s0 + a01 * s1 + a02 * s2 + a03 * s3 + a04 * s4 + a05 * s5
-        u1 = a10 * s0 + a11 * s1 + a12 * s2 + a13 * s3 + a14 * s4 + a15 * s5
-        u2 = a20 * s0 + a21 * s1 + a22 * s2 + a23 * s3 + a24 * s4 + a25 * s5
-        u3 = a30 * s0 + a31 * s1 + a32 * s2 + a33 * s3 + a34 * s4 + a35 * s5
-        u4 = a40 * s0 + a41 * s1 + a42 * s2 + a43 * s3 + a44 * s4 + a45 * s5
-        u5 = a50 * s0 + a51 * s1 + a52 * s2 + a53 * s3 + a54 * s4 + a55 * s5
+        u1 = a01 * s0 + a11 * s1 + a12 * s2 + a13 * s3 + a14 * s4 + a15 * s5
+        u2 = a02 * s0 + a12 * s1 + a22 * s2 + a23 * s3 + a24 * s4 + a25 * s5
+        u3 = a03 * s0 + a13 * s1 + a23 * s2 + a33 * s3 + a34 * s4 + a35 * s5
+        u4 = a04 * s0 + a14 * s1 + a24 * s2 + a34 * s3 + a44 * s4 + a45 * s5
+        u5 = a05 * s0 + a15 * s1 + a25 * s2 + a35 * s3 + a45 * s4 + a55 * s5
         p0 = a00 * c0 + a01 * c1 + a02 * c2 + a03 * c3 + a04 * c4 + a05 * c5
-        p1 = a10 * c0 + a11 * c1 + a12 * c2 + a13 * c3 + a14 * c4 + a15 * c5
-        p2 = a20 * c0 + a21 * c1 + a22 * c2 + a23 * c3 + a24 * c4 + a25 * c5
-        p3 = a30 * c0 + a31 * c1 + a32 * c2 + a33 * c3 + a34 * c4 + a35 * c5
-        p4 = a40 * c0 + a41 * c1 + a42 * c2 + a43 * c3 + a44 * c4 + a45 * c5
-        p5 = a50 * c0 + a51 * c1 + a52 * c2 + a53 * c3 + a54 * c4 + a55 * c5
+        p1 = a01 * c0 + a11 * c1 + a12 * c2 + a13 * c3 + a14 * c4 + a15 * c5
+        p2 = a02 * c0 + a12 * c1 + a22 * c2 + a23 * c3 + a24 * c4 + a25 * c5
+        p3 = a03 * c0 + a13 * c1 + a23 * c2 + a33 * c3 + a34 * c4 + a35 * c5
+        p4 = a04 * c0 + a14 * c1 + a24 * c2 + a34 * c3 + a44 * c4 + a45 * c5
+        p5 = a05 * c0 + a15 * c1 + a25 * c2 + a35 * c3 + a45 * c4 + a55 * c5
         D = s0 * u0 + s1 * u1 + s2 * u2 + s3 * u3 + s4 * u4 + s5 * u5
         u = tau[i] - (
             s0 * ws[i, _F + 0]
@@ -854,64 +841,33 @@ def aba_after_kinematics(
             ws[par, _F + 3] += ws[i, _F + 3] + p3 + u3 * coef
             ws[par, _F + 4] += ws[i, _F + 4] + p4 + u4 * coef
             ws[par, _F + 5] += ws[i, _F + 5] + p5 + u5 * coef
-            IP = wm[par, 1]
             v0 = u0 * Dinv
             v1 = u1 * Dinv
             v2 = u2 * Dinv
             v3 = u3 * Dinv
             v4 = u4 * Dinv
             v5 = u5 * Dinv
-            IP[0, 0] += a00 - v0 * u0
-            x = a01 - v0 * u1
-            IP[0, 1] += x
-            IP[1, 0] += x
-            x = a02 - v0 * u2
-            IP[0, 2] += x
-            IP[2, 0] += x
-            x = a03 - v0 * u3
-            IP[0, 3] += x
-            IP[3, 0] += x
-            x = a04 - v0 * u4
-            IP[0, 4] += x
-            IP[4, 0] += x
-            x = a05 - v0 * u5
-            IP[0, 5] += x
-            IP[5, 0] += x
-            IP[1, 1] += a11 - v1 * u1
-            x = a12 - v1 * u2
-            IP[1, 2] += x
-            IP[2, 1] += x
-            x = a13 - v1 * u3
-            IP[1, 3] += x
-            IP[3, 1] += x
-            x = a14 - v1 * u4
-            IP[1, 4] += x
-            IP[4, 1] += x
-            x = a15 - v1 * u5
-            IP[1, 5] += x
-            IP[5, 1] += x
-            IP[2, 2] += a22 - v2 * u2
-            x = a23 - v2 * u3
-            IP[2, 3] += x
-            IP[3, 2] += x
-            x = a24 - v2 * u4
-            IP[2, 4] += x
-            IP[4, 2] += x
-            x = a25 - v2 * u5
-            IP[2, 5] += x
-            IP[5, 2] += x
-            IP[3, 3] += a33 - v3 * u3
-            x = a34 - v3 * u4
-            IP[3, 4] += x
-            IP[4, 3] += x
-            x = a35 - v3 * u5
-            IP[3, 5] += x
-            IP[5, 3] += x
-            IP[4, 4] += a44 - v4 * u4
-            x = a45 - v4 * u5
-            IP[4, 5] += x
-            IP[5, 4] += x
-            IP[5, 5] += a55 - v5 * u5
+            ws[par, _IA + 0] += a00 - v0 * u0
+            ws[par, _IA + 1] += a01 - v0 * u1
+            ws[par, _IA + 2] += a02 - v0 * u2
+            ws[par, _IA + 3] += a03 - v0 * u3
+            ws[par, _IA + 4] += a04 - v0 * u4
+            ws[par, _IA + 5] += a05 - v0 * u5
+            ws[par, _IA + 6] += a11 - v1 * u1
+            ws[par, _IA + 7] += a12 - v1 * u2
+            ws[par, _IA + 8] += a13 - v1 * u3
+            ws[par, _IA + 9] += a14 - v1 * u4
+            ws[par, _IA + 10] += a15 - v1 * u5
+            ws[par, _IA + 11] += a22 - v2 * u2
+            ws[par, _IA + 12] += a23 - v2 * u3
+            ws[par, _IA + 13] += a24 - v2 * u4
+            ws[par, _IA + 14] += a25 - v2 * u5
+            ws[par, _IA + 15] += a33 - v3 * u3
+            ws[par, _IA + 16] += a34 - v3 * u4
+            ws[par, _IA + 17] += a35 - v3 * u5
+            ws[par, _IA + 18] += a44 - v4 * u4
+            ws[par, _IA + 19] += a45 - v4 * u5
+            ws[par, _IA + 20] += a55 - v5 * u5
     for i in range(n):
         par = ji[i, 0]
         if par < 0:
