@@ -440,29 +440,47 @@ def test_unknown_robot_name_lists_known(name: str) -> None:
         load_robot(name)
 
 
-def test_prismatic_joint_matches_pinocchio(tmp_path: Path) -> None:
-    """A prismatic joint on an unaligned axis after a rotated placement (not in the robots)."""
-    p = _write(
-        tmp_path,
-        _robot(
-            _LINK.format(n="a"),
-            _LINK.format(n="b"),
-            _LINK.format(n="c"),
-            _JOINT.format(n="j1", t="revolute", p="a", c="b").replace(
-                "<axis", '<origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.5"/><axis'
-            ),
-            _JOINT.format(n="j2", t="prismatic", p="b", c="c")
-            .replace('xyz="0 0 1"', 'xyz="0.6 0 0.8"')
-            .replace("<axis", '<origin xyz="0.4 0 0" rpy="0.1 0.7 0"/><axis'),
-        ),
+@pytest.mark.parametrize(
+    ("axes", "kinds"),
+    [
+        (("0.48 0.6 0.64", "0.6 0 0.8", "1 0 0"), ("revolute", "prismatic", "revolute")),
+        (("-1 0 0", "0 0 -1", "0 1 0"), ("revolute", "revolute", "prismatic")),
+        (("0 -1 0", "0 0.8 -0.6", "0 0 1"), ("revolute", "revolute", "revolute")),
+    ],
+)
+def test_joint_axes_and_prismatic_match_pinocchio(
+    tmp_path: Path, axes: tuple[str, ...], kinds: tuple[str, ...]
+) -> None:
+    """Unaligned, negative and x/y/z revolute axes and prismatic joints after rotated placements.
+
+    The robots only have aligned revolute axes; this covers the kinematics' other branches.
+    """
+    origins = (
+        'xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.5"',
+        'xyz="0.4 0 0" rpy="0.1 0.7 0"',
+        'xyz="0 0.3 -0.1" rpy="-0.4 0.2 1.1"',
     )
+    links = [_LINK.format(n=k) for k in "abcd"]
+    joints = [
+        _JOINT.format(n=f"j{k}", t=kinds[k], p="abcd"[k], c="abcd"[k + 1])
+        .replace('xyz="0 0 1"', f'xyz="{axes[k]}"')
+        .replace("<axis", f"<origin {origins[k]}/><axis")
+        for k in range(3)
+    ]
+    p = _write(tmp_path, _robot(*links, *joints))
     arm = RigidBodyArm.from_urdf(p)
-    assert list(arm.joint_type) == [rk.REVOLUTE, rk.PRISMATIC]
+    assert list(arm.joint_type) == [
+        rk.PRISMATIC if k == "prismatic" else rk.REVOLUTE for k in kinds
+    ]
     model = pin.buildModelFromUrdf(str(p))
     data = model.createData()
+    fid = model.getFrameId(arm.ee_name)
     for q, dq, tau, ddq in zip(*_states(arm, seed=10, count=20), strict=True):
         _close("crba", arm.mass_matrix(q), _sym(pin.crba(model, data, q)))
         _close("rnea", arm.inverse_dynamics(q, dq, ddq), pin.rnea(model, data, q, dq, ddq))
         _close("aba", arm.forward_dynamics(q, dq, tau), pin.aba(model, data, q, dq, tau))
         C, _ = arm.coriolis_matrix(q, dq)
         _close("coriolis", C, pin.computeCoriolisMatrix(model, data, q, dq))
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        _close("ee pose", arm.ee_jacobian(q)[1], data.oMf[fid].homogeneous)

@@ -131,29 +131,48 @@ def kinematics(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) ->
     for i in range(n):
         par = ji[i, 0]
         ax, ay, az = jf[i, 12], jf[i, 13], jf[i, 14]
-        # local rotation L = Rplace Rot(a, q) (Rodrigues), local translation t
+        # local rotation L = Rplace Rot(a, q), local translation t
         if ji[i, 1] == REVOLUTE:
             s = np.sin(q[i])
             c = np.cos(q[i])
-            v = 1.0 - c
-            r00 = c + v * ax * ax
-            r01 = v * ax * ay - s * az
-            r02 = v * ax * az + s * ay
-            r10 = v * ax * ay + s * az
-            r11 = c + v * ay * ay
-            r12 = v * ay * az - s * ax
-            r20 = v * ax * az - s * ay
-            r21 = v * ay * az + s * ax
-            r22 = c + v * az * az
-            l00 = jf[i, 0] * r00 + jf[i, 1] * r10 + jf[i, 2] * r20
-            l01 = jf[i, 0] * r01 + jf[i, 1] * r11 + jf[i, 2] * r21
-            l02 = jf[i, 0] * r02 + jf[i, 1] * r12 + jf[i, 2] * r22
-            l10 = jf[i, 3] * r00 + jf[i, 4] * r10 + jf[i, 5] * r20
-            l11 = jf[i, 3] * r01 + jf[i, 4] * r11 + jf[i, 5] * r21
-            l12 = jf[i, 3] * r02 + jf[i, 4] * r12 + jf[i, 5] * r22
-            l20 = jf[i, 6] * r00 + jf[i, 7] * r10 + jf[i, 8] * r20
-            l21 = jf[i, 6] * r01 + jf[i, 7] * r11 + jf[i, 8] * r21
-            l22 = jf[i, 6] * r02 + jf[i, 7] * r12 + jf[i, 8] * r22
+            p00, p01, p02 = jf[i, 0], jf[i, 1], jf[i, 2]
+            p10, p11, p12 = jf[i, 3], jf[i, 4], jf[i, 5]
+            p20, p21, p22 = jf[i, 6], jf[i, 7], jf[i, 8]
+            if ax == 0.0 and ay == 0.0:  # about +-z: two columns of Rplace turn
+                s = s * az
+                l00, l10, l20 = c * p00 + s * p01, c * p10 + s * p11, c * p20 + s * p21
+                l01, l11, l21 = c * p01 - s * p00, c * p11 - s * p10, c * p21 - s * p20
+                l02, l12, l22 = p02, p12, p22
+            elif ax == 0.0 and az == 0.0:  # about +-y
+                s = s * ay
+                l00, l10, l20 = c * p00 - s * p02, c * p10 - s * p12, c * p20 - s * p22
+                l02, l12, l22 = c * p02 + s * p00, c * p12 + s * p10, c * p22 + s * p20
+                l01, l11, l21 = p01, p11, p21
+            elif ay == 0.0 and az == 0.0:  # about +-x
+                s = s * ax
+                l01, l11, l21 = c * p01 + s * p02, c * p11 + s * p12, c * p21 + s * p22
+                l02, l12, l22 = c * p02 - s * p01, c * p12 - s * p11, c * p22 - s * p21
+                l00, l10, l20 = p00, p10, p20
+            else:  # Rodrigues: Rot(a, q) = 1 + s [a]x + (1 - c) [a]x^2
+                v = 1.0 - c
+                r00 = c + v * ax * ax
+                r01 = v * ax * ay - s * az
+                r02 = v * ax * az + s * ay
+                r10 = v * ax * ay + s * az
+                r11 = c + v * ay * ay
+                r12 = v * ay * az - s * ax
+                r20 = v * ax * az - s * ay
+                r21 = v * ay * az + s * ax
+                r22 = c + v * az * az
+                l00 = p00 * r00 + p01 * r10 + p02 * r20
+                l01 = p00 * r01 + p01 * r11 + p02 * r21
+                l02 = p00 * r02 + p01 * r12 + p02 * r22
+                l10 = p10 * r00 + p11 * r10 + p12 * r20
+                l11 = p10 * r01 + p11 * r11 + p12 * r21
+                l12 = p10 * r02 + p11 * r12 + p12 * r22
+                l20 = p20 * r00 + p21 * r10 + p22 * r20
+                l21 = p20 * r01 + p21 * r11 + p22 * r21
+                l22 = p20 * r02 + p21 * r12 + p22 * r22
             tx, ty, tz = jf[i, 9], jf[i, 10], jf[i, 11]
         else:
             l00, l01, l02 = jf[i, 0], jf[i, 1], jf[i, 2]
