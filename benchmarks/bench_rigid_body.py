@@ -58,6 +58,15 @@ def _loop_kin(ji, jf, Q, ws) -> float:
 
 
 @njit(cache=True, _nrt=False)
+def _loop_kin_trig(ji, jf, Q, ws) -> float:
+    s = 0.0
+    for k in range(Q.shape[0]):
+        rk.kinematics_from_trig(ji, jf, Q[k], ws)
+        s += ws[0, 0]
+    return s
+
+
+@njit(cache=True, _nrt=False)
 def _loop_aba_passes(ji, inert, grav, DQ, TAU, ddq, ws, wm) -> float:
     s = 0.0
     for k in range(DQ.shape[0]):
@@ -97,6 +106,7 @@ def main() -> None:
     _loop_crba(ji, jf, inert, grav, Q[:2], DQ[:2], TAU[:2], ddq, M, ws, wm)
     _loop_rnea(ji, jf, inert, grav, Q[:2], DQ[:2], TAU[:2], ddq, ws, wm)
     _loop_kin(ji, jf, Q[:2], ws)
+    _loop_kin_trig(ji, jf, Q[:2], ws)
     _loop_aba_passes(ji, inert, grav, DQ[:2], TAU[:2], ddq, ws, wm)
 
     model = pin.buildModelFromUrdf(str(robot_urdf_path(args.robot)))
@@ -126,6 +136,7 @@ def main() -> None:
             N,
         ),
         "forward kinematics alone": (lambda: _loop_kin(ji, jf, Q, ws), N),
+        "forward kinematics, sin/cos given": (lambda: _loop_kin_trig(ji, jf, Q, ws), N),
         "ABA passes alone (kinematics shared)": (
             lambda: _loop_aba_passes(ji, inert, grav, DQ, TAU, ddq, ws, wm),
             N,

@@ -63,8 +63,9 @@ _T = 53  # 53:59 scratch 6-vector
 _T2 = 59  # 59:65 scratch 6-vector
 _IC = 65  # 65:75 composite inertia (m, m c, I about the origin: xx yy zz xy xz yz)
 _IA = 75  # 75:96 articulated inertia, upper triangle of the 6x6 row by row
+_SC = 96  # 96:98 sin q, cos q
 #: Number of columns of ``ws``.
-NW = 96
+NW = 98
 
 #: Floating-point flags of the hot kernels: FMA contraction and reassociation, but no
 #: ``nnan``/``ninf``, so that a diverging state still shows as non-finite.
@@ -119,13 +120,29 @@ def _dot6(a: np.ndarray, b: np.ndarray) -> float:
 
 
 # --------------------------------------------------------------------------- kinematics
-@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
+@njit(cache=True, _nrt=False)
 def kinematics(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) -> None:
     """Pose of every joint frame and the joint axes in the base frame.
 
     Writes, per joint ``i``, the rotation ``ws[i, 0:9]`` (row-major), the origin
     ``ws[i, 9:12]`` (m) and the spatial axis ``S_i = ws[i, 12:18]`` (for a revolute joint
     ``(a, p x a)``, for a prismatic one ``(0, a)``, ``a`` the unit axis in the base frame).
+    ``sin q_i``, ``cos q_i`` go to ``ws[i, 96:98]`` first; a loop that already has them (for
+    instance rotated from the last node's, as the two-link path does) writes them there and
+    calls :func:`kinematics_from_trig` instead.
+    """
+    n = ji.shape[0]
+    for i in range(n):
+        ws[i, _SC] = np.sin(q[i])
+        ws[i, _SC + 1] = np.cos(q[i])
+    kinematics_from_trig(ji, jf, q, ws)
+
+
+@njit(cache=True, _nrt=False, fastmath=_FASTMATH)
+def kinematics_from_trig(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) -> None:
+    """:func:`kinematics` with ``sin q_i``, ``cos q_i`` already in ``ws[i, 96:98]``.
+
+    ``q`` is read only for prismatic joints.
     """
     n = ji.shape[0]
     for i in range(n):
@@ -133,8 +150,8 @@ def kinematics(ji: np.ndarray, jf: np.ndarray, q: np.ndarray, ws: np.ndarray) ->
         ax, ay, az = jf[i, 12], jf[i, 13], jf[i, 14]
         # local rotation L = Rplace Rot(a, q), local translation t
         if ji[i, 1] == REVOLUTE:
-            s = np.sin(q[i])
-            c = np.cos(q[i])
+            s = ws[i, _SC]
+            c = ws[i, _SC + 1]
             p00, p01, p02 = jf[i, 0], jf[i, 1], jf[i, 2]
             p10, p11, p12 = jf[i, 3], jf[i, 4], jf[i, 5]
             p20, p21, p22 = jf[i, 6], jf[i, 7], jf[i, 8]
