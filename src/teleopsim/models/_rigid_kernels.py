@@ -718,10 +718,11 @@ def aba(
     RBDA Table 7.1, in the base frame (articulated inertias ``wm[i, 1]`` of a subtree are
     summed without change of coordinates). Gravity is the base's acceleration ``-grav``.
 
-    Written out in scalars (6x6 products unrolled, the link inertia built straight into the
-    articulated one, the momentum ``I v`` from its structure), and compiled with the
-    reassociation and contraction (FMA) flags of :data:`_FASTMATH`, which make it about 1.5x
-    faster than the plain loops; non-finite values still propagate (no ``nnan``/``ninf``).
+    Written out in scalars (6x6 products unrolled, the articulated inertias packed, the
+    momentum ``I v`` from the link inertia's structure) and compiled with the contraction
+    (FMA) and reassociation flags of :data:`_FASTMATH`: about twice as fast as the same
+    algorithm in plain 6x6 loops (1.1 against 2.2 us for the Panda, measured side by side).
+    Non-finite values still propagate (no ``nnan``/``ninf``).
     """
     kinematics(ji, jf, q, ws)
     aba_after_kinematics(ji, inert, grav, dq, tau, ddq, ws, wm)

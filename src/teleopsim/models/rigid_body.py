@@ -129,7 +129,7 @@ def _check_urdf_xml(path: Path) -> None:
     if root.tag != "robot":
         raise ParameterError(f"{where}: <{root.tag}>", "the root element must be <robot>", root.tag)
     links = set()
-    for el in root.iter("link"):
+    for el in root.findall("link"):
         name = el.get("name")
         if not name:
             raise ParameterError(f"{where}: <link>", "must have a name attribute", el.attrib)
