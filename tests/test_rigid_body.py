@@ -484,3 +484,44 @@ def test_joint_axes_and_prismatic_match_pinocchio(
         pin.forwardKinematics(model, data, q)
         pin.updateFramePlacements(model, data)
         _close("ee pose", arm.ee_jacobian(q)[1], data.oMf[fid].homogeneous)
+
+
+def test_shared_kinematics_entry_points(robot) -> None:
+    """One kinematics serves the plant and a nominal model with other inertias, bit for bit."""
+    arm, _, _ = robot
+    n = arm.n_joints
+    ji, jf, inert, grav = arm.kernel_arrays()
+    nominal = arm.inertials(mass_scale=0.9, payload=0.5)
+    ws, wm = rk.workspaces(n)
+    M0, M1 = np.empty((n, n)), np.empty((n, n))
+    a0, a1, t0, t1 = (np.empty(n) for _ in range(4))
+    for q, dq, tau, ddq in zip(*_states(arm, seed=11, count=10), strict=True):
+        rk.aba(ji, jf, inert, grav, q, dq, tau, a0, ws, wm)
+        rk.rnea(ji, jf, nominal, grav, q, dq, ddq, t0, ws, wm)
+        rk.mass_matrix(ji, jf, nominal, q, M0, ws, wm)
+        # from sin/cos supplied by the caller (NumPy's may differ from Numba's in the last bit)
+        poses = arm.link_poses(q)
+        ws[:, rk._SC] = np.sin(q)
+        ws[:, rk._SC + 1] = np.cos(q)
+        rk.kinematics_from_trig(ji, jf, q, ws)
+        np.testing.assert_allclose(ws[:, 0:9].reshape(n, 3, 3), poses[:, :3, :3], atol=1e-15)
+        np.testing.assert_allclose(ws[:, 9:12], poses[:, :3, 3], atol=1e-15)
+        # kinematics once, then the plant and the nominal model on it
+        rk.kinematics(ji, jf, q, ws)
+        rk.aba_after_kinematics(ji, inert, grav, dq, tau, a1, ws, wm)
+        rk.rnea_after_kinematics(ji, nominal, grav, dq, ddq, t1, ws)
+        rk.mass_matrix_after_kinematics(ji, nominal, M1, ws)
+        np.testing.assert_array_equal(a1, a0)
+        np.testing.assert_array_equal(t1, t0)
+        np.testing.assert_array_equal(M1, M0)
+
+
+def test_description_pickles() -> None:
+    """Arms travel to worker processes (sweeps, Dask)."""
+    import pickle
+
+    arm = load_robot("two_link_planar")
+    back = pickle.loads(pickle.dumps(arm))
+    q = np.array([0.3, -0.4])
+    np.testing.assert_array_equal(back.mass_matrix(q), arm.mass_matrix(q))
+    assert back.joint_names == ("shoulder", "elbow") and back.ee_name == "tip"

@@ -67,9 +67,11 @@ _SC = 96  # 96:98 sin q, cos q
 #: Number of columns of ``ws``.
 NW = 98
 
-#: Floating-point flags of the hot kernels: FMA contraction and reassociation, but no
-#: ``nnan``/``ninf``, so that a diverging state still shows as non-finite.
-_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+#: Floating-point flags of the hot kernels: FMA contraction only. Reassociation (with ``nsz``
+#: and ``arcp``) was measured no faster on top of it and made a kernel's last bit depend on
+#: where it is inlined (``rnea`` differed from ``kinematics`` + ``rnea_after_kinematics`` by
+#: an ulp); no ``nnan``/``ninf`` either, so that a diverging state still shows as non-finite.
+_FASTMATH = {"contract"}
 
 
 def workspaces(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -719,10 +721,9 @@ def aba(
     summed without change of coordinates). Gravity is the base's acceleration ``-grav``.
 
     Written out in scalars (6x6 products unrolled, the articulated inertias packed, the
-    momentum ``I v`` from the link inertia's structure) and compiled with the contraction
-    (FMA) and reassociation flags of :data:`_FASTMATH`: about twice as fast as the same
-    algorithm in plain 6x6 loops (1.1 against 2.2 us for the Panda, measured side by side).
-    Non-finite values still propagate (no ``nnan``/``ninf``).
+    momentum ``I v`` from the link inertia's structure) and compiled with FMA contraction
+    (:data:`_FASTMATH`): about twice as fast as the same algorithm in plain 6x6 loops (1.1
+    against 2.2 us for the Panda, measured side by side).
     """
     kinematics(ji, jf, q, ws)
     aba_after_kinematics(ji, inert, grav, dq, tau, ddq, ws, wm)
