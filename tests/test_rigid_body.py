@@ -8,7 +8,7 @@ paper's arm, shipped as a URDF, is also checked against :class:`TwoLinkPlanar`'s
 Tolerances. Each comparison is ``max |ours - ref| <= tol * scale``, ``scale`` the largest
 magnitude of that term over the states compared (at least 1). Both codes compute each term by
 a different sequence of some hundred floating-point operations on inputs of that magnitude, so
-they agree to a few hundred ulps of the scale (measured 1e-15 to 1e-14 relative); an absolute
+they agree to a few hundred ulps of the scale (measured 2e-16 to 7e-14 relative); an absolute
 tolerance would mean something different for a gravity torque of 50 N m than for a mass-matrix
 entry of 0.01 kg m^2. Forward dynamics is compared relative to ``|ddq|`` for the same reason; the
 conditioning of ``M`` (up to about 1e4 for the Panda at these states) costs at most four digits.
@@ -241,7 +241,7 @@ def test_energy_conserved_unforced(robot) -> None:
     """The unforced, undamped arm conserves T + V: DOP853 at rtol = atol = 1e-12 over 3 s.
 
     Measured drift (printed with ``-s``), relative to the energy scale: two-link 1.1e-12,
-    Panda 2.0e-13, UR5 6.1e-12.
+    Panda 2.2e-13, UR5 6.1e-12.
     """
     from scipy.integrate import solve_ivp
 
