@@ -25,6 +25,7 @@ _announced = False
 
 _KERNEL_FILES = (
     "models/_kernels.py",
+    "models/_rigid_kernels.py",
     "channels/_kernels.py",
     "controllers/_kernels.py",
     "sim/_kernel.py",
