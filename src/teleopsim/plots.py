@@ -598,9 +598,9 @@ def plot_errors(
 
     The left column shows ``e = q_r - q`` of each arm against its own reference (how well its
     controller works), the right column the mismatch ``q_m(t) - q_s(t)`` (set by the delay,
-    which no local controller removes; SPEC 7). The settling band of the scenario's metrics
-    (``metrics.settling_band``) is drawn as grey dash-dotted lines at ``+-band`` (at ``band``
-    on a log scale).
+    which no local controller removes; docs/model.md §7). The settling band of the scenario's
+    metrics (``metrics.settling_band``) is drawn as grey dash-dotted lines at ``+-band`` (at
+    ``band`` on a log scale).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Communication channel: delay profiles and the ideal interpolating channel (SPEC 4)."""
+"""Communication channel: delay profiles and the ideal interpolating channel (docs/model.md §4)."""
 
 from teleopsim.channels.delays import (
     DELAYS,

@@ -1,4 +1,4 @@
-"""Compiled control laws (SPEC 5). One function, :func:`control_law`, dispatches on ``kind``.
+"""Compiled control laws (docs/model.md §5). :func:`control_law` dispatches on ``kind``.
 
 Every law sees the same inputs: its parameters ``p``, its state ``xc`` (the adaptive estimates
 of ANFTSMC; empty otherwise), the measured state ``q, q'``, the tracking errors

@@ -65,7 +65,7 @@ class PDGravity(_PDGains):
     """PD with nominal gravity compensation, ``u = G0(q) + kp e1 + kd e2``.
 
     The smooth loop the convergence tests use. For the slave, ``e1, e2`` are taken against the
-    delayed reference and its chain-rule velocity (SPEC 4).
+    delayed reference and its chain-rule velocity (docs/model.md §4).
 
     Parameters
     ----------
@@ -154,7 +154,7 @@ class NFTSMC(Controller):
 
     References
     ----------
-    Ounissi and Ben Romdhane (2020), eqs. (6)-(9); ``M0`` in (9) per SPEC 6.
+    Ounissi and Ben Romdhane (2020), eqs. (6)-(9); ``M0`` in (9) per docs/model.md §6.
     """
 
     alpha: float = 1.5
@@ -191,7 +191,7 @@ class NFTSMC(Controller):
 
 @dataclass(frozen=True, kw_only=True)
 class ANFTSMC(Controller):
-    """Adaptive NFTSMC, (6), (7), (16), (26), with the drift remedies of SPEC 5 as options.
+    """Adaptive NFTSMC, (6), (7), (16), (26), with the drift remedies (docs/model.md §5).
 
     ``u = u_eq + M0 (K s + rho_hat sign(s))``, ``rho_hat = a + c0_hat + c1_hat ||q||
     + c2_hat ||q'||^2`` and ``d/dt cj_hat = gamma_j (w phi_j - leakage cj_hat)`` with
@@ -218,7 +218,7 @@ class ANFTSMC(Controller):
 
     References
     ----------
-    Ounissi and Ben Romdhane (2020), eqs. (16) and (26), corrected per SPEC 6.
+    Ounissi and Ben Romdhane (2020), eqs. (16) and (26), corrected per docs/model.md §6.
     """
 
     alpha: float = 1.5

@@ -113,9 +113,9 @@ def terms2(
 ) -> tuple[float, float, float, float, float, float, float]:
     """``(M11, M12, M22, (C dq)_1, (C dq)_2, G1, G2)`` of a two-joint model, on scalars.
 
-    ``scale1, scale2`` multiply the nominal masses (``1 + delta_k(t)``, SPEC 3), ``payload`` is
-    added at the tip, and ``c1, s1, c2, s2`` come from :func:`trig2`. :func:`model_terms` is the
-    array form of the same function; see it for the equations.
+    ``scale1, scale2`` multiply the nominal masses (``1 + delta_k(t)``, docs/model.md §3),
+    ``payload`` is added at the tip, and ``c1, s1, c2, s2`` come from :func:`trig2`.
+    :func:`model_terms` is the array form of the same function; see it for the equations.
     """
     m1 = p[0] * scale1
     m2 = p[1] * scale2 + payload
@@ -175,7 +175,7 @@ def model_terms(
     p : ndarray
         Model parameters; two-link: ``[m1, m2, l1, l2, g]`` in kg, m, m/s^2.
     mass_scale : ndarray, shape (n_masses,)
-        Multiplier of each nominal mass, ``1 + delta_k(t)`` (SPEC 3).
+        Multiplier of each nominal mass, ``1 + delta_k(t)`` (docs/model.md §3).
     payload : float
         Mass added at the tip (kg), on top of the scaled tip mass.
     trig : ndarray
@@ -188,7 +188,7 @@ def model_terms(
     Notes
     -----
     Two-link planar arm, point masses at the link ends, angles from the horizontal, in the
-    vertical plane (paper Sec. V with the corrections of SPEC 6)::
+    vertical plane (paper Sec. V with the corrections of docs/model.md §6)::
 
         M11 = (m1 + m2) l1^2 + m2 l2^2 + 2 m2 l1 l2 cos q2
         M12 = M21 = m2 l2^2 + m2 l1 l2 cos q2,   M22 = m2 l2^2

@@ -1,4 +1,4 @@
-"""The paper's two-link planar arm (Sec. V, corrected as in SPEC 2 and 6)."""
+"""The paper's two-link planar arm (Sec. V, corrected as in docs/model.md §2 and §6)."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ class TwoLinkPlanar(Manipulator):
 
     References
     ----------
-    Ounissi and Ben Romdhane (2020), Sec. V; ``M11`` and ``G1`` corrected (SPEC 6).
+    Ounissi and Ben Romdhane (2020), Sec. V; ``M11`` and ``G1`` corrected (docs/model.md §6).
 
     Examples
     --------

@@ -1,4 +1,4 @@
-"""Compiled metrics of SPEC 8, for batched runs that keep no trajectories.
+"""Compiled metrics of docs/model.md §8, for batched runs that keep no trajectories.
 
 The same definitions as :mod:`teleopsim.metrics` (the readable NumPy reference, which the tests
 compare this against), evaluated inside the compiled batch on each run's logs, so that a batch

@@ -1,7 +1,7 @@
 """A pure-Python implementation of one run, kept small and readable.
 
 This is the specification the compiled loop (:mod:`teleopsim.sim._kernel`) is tested against:
-the same algorithm (SPEC 2-5, the channel of SPEC 4, the step order documented in the kernel)
+the same algorithm (docs/model.md §2-§5, the channel of §4, the step order documented in the kernel)
 written with Python floats and lists, one joint loop at a time, with no attention to speed.
 It evaluates the same floating-point expressions in the same order, so on the paper's scenarios
 (whose sliding-mode controllers switch on the sign of ``s`` and would amplify any rounding
@@ -128,7 +128,7 @@ def _trig_near(q, node):
 
 
 def _terms(p, scale, payload, trig, dq):
-    """(M, C dq, G) of the two-link arm (SPEC 2) at ``trig = _trig(q)``."""
+    """(M, C dq, G) of the two-link arm (docs/model.md §2) at ``trig = _trig(q)``."""
     m1 = p[0] * scale[0]
     m2 = p[1] * scale[1] + payload
     l1, l2, g = p[2], p[3], p[4]
@@ -176,7 +176,7 @@ def _sig(x, pw):
 
 
 def _control(ctrl, xc, q, dq, e1, e2, ddqr, M0, Cdq0, G0):
-    """(u, s, dxc) of SPEC 5 for one arm."""
+    """(u, s, dxc) of docs/model.md §5 for one arm."""
     n = len(q)
     kind = ctrl.kind
     if kind == "pd":

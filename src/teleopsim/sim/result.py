@@ -151,12 +151,12 @@ class SimulationResult:
 
     @property
     def mismatch(self) -> FloatArray:
-        """Master-slave mismatch ``q_m(t) - q_s(t)``, (N, n): set by the delay (SPEC 7)."""
+        """Master-slave mismatch ``q_m(t) - q_s(t)``, (N, n), set by the delay (model.md §7)."""
         return self.q[0] - self.q[1]
 
     @property
     def metrics(self) -> dict[str, Any]:
-        """Metrics of SPEC 8 for both arms and for the master-slave mismatch."""
+        """Metrics of docs/model.md §8 for both arms and for the master-slave mismatch."""
         if "metrics" not in self._cache:
             self._cache["metrics"] = self._compute_metrics()
         return self._cache["metrics"]

@@ -1,4 +1,4 @@
-"""Parametric uncertainty, disturbances and payload changes (SPEC 3)."""
+"""Parametric uncertainty, disturbances and payload changes (docs/model.md §3)."""
 
 from teleopsim.uncertainty.disturbance import Disturbance
 from teleopsim.uncertainty.mass import (

@@ -1,4 +1,4 @@
-"""External disturbance ``P(t)`` acting on the joints, (1) and Sec. V (SPEC 3)."""
+"""External disturbance ``P(t)`` acting on the joints, (1) and Sec. V (docs/model.md §3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Mass uncertainty: the true masses ``m_k(t) = m_k,nominal (1 + delta_k(t))`` (SPEC 3).
+"""Mass uncertainty: the true masses ``m_k(t) = m_k,nominal (1 + delta_k(t))`` (docs/model.md §3).
 
 The controller knows only the nominal masses; the plant uses the true ones. Every profile is
 reduced to coefficients ``(c, A, w, phi)`` per mass with ``delta_k(t) = c + A sin(w t + phi)``,

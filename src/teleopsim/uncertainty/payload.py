@@ -1,4 +1,4 @@
-"""Payload changes: a mass added to an arm's tip at a given time (SPEC 3)."""
+"""Payload changes: a mass added to an arm's tip at a given time (docs/model.md §3)."""
 
 from __future__ import annotations
 
