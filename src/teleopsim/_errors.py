@@ -8,6 +8,7 @@ received. Inner loops trust their inputs.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -16,9 +17,11 @@ __all__ = [
     "check_choice",
     "check_finite",
     "check_in_open_interval",
+    "check_name",
     "check_nonnegative",
     "check_positive",
     "check_vector",
+    "shown",
 ]
 
 
@@ -32,17 +35,53 @@ class ParameterError(ValueError):
     requirement : str
         What the value must satisfy, e.g. ``"must lie in (1, 2)"``.
     value : object
-        The value received.
+        The value received; the message quotes at most :data:`MAX_SHOWN` characters of it.
     """
 
     def __init__(self, field: str, requirement: str, value: Any) -> None:
         self.field = field
         self.requirement = requirement
         self.value = value
-        super().__init__(f"{field}: {requirement}, got {value!r}")
+        super().__init__(f"{field}: {requirement}, got {shown(value)}")
 
     def __reduce__(self) -> tuple[Any, ...]:  # picklable across worker processes
         return (type(self), (self.field, self.requirement, self.value))
+
+
+#: Characters of a value quoted in an error message.
+MAX_SHOWN = 200
+
+
+def shown(value: Any) -> str:
+    """``repr(value)`` cut to :data:`MAX_SHOWN` characters (a value nested too deeply to print
+    is described, not printed)."""
+    try:
+        text = repr(value)
+    except RecursionError:
+        return f"<a {type(value).__name__} nested too deeply to show>"
+    if len(text) <= MAX_SHOWN:
+        return text
+    return f"{text[:MAX_SHOWN]}... ({len(text)} characters)"
+
+
+def check_name(field: str, value: Any) -> str:
+    """Return ``value`` if it is a plain name usable as one path component.
+
+    A name is letters, digits, ``.``, ``_`` and ``-``, starts with a letter or a digit (so not
+    ``.`` or ``..``, nor a hidden file) and has at most 128 characters: an id that becomes a
+    directory name (``runs/<id>/``) can never point outside its parent.
+    """
+    if not isinstance(value, str) or _NAME.fullmatch(value) is None:
+        raise ParameterError(
+            field,
+            "must be a plain name: letters, digits, '.', '_', '-' (no path separators), "
+            "starting with a letter or digit, at most 128 characters",
+            value,
+        )
+    return value
+
+
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
 
 
 def _as_float(field: str, value: Any) -> float:

@@ -24,6 +24,7 @@ exactly.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -34,6 +35,7 @@ from typing import Any
 from teleopsim._errors import (
     ParameterError,
     check_choice,
+    check_name,
     check_positive,
     check_vector,
 )
@@ -59,6 +61,7 @@ __all__ = [
     "builtin_scenarios",
     "load_scenario",
     "parse_value",
+    "read_toml",
 ]
 
 CONTROLLER_MODES = ("zoh", "continuous")
@@ -82,7 +85,8 @@ class SimulationSettings:
     controller_mode : str
         ``"zoh"``: sampled, held at ``Tc``; ``"continuous"``: evaluated at every stage.
     log_every : int
-        Keep one logged control sample in ``log_every`` (decimation).
+        Keep one logged control sample in ``log_every`` (decimation); at most the number of
+        control periods in the horizon.
     max_joint_speed : float
         A run whose joint speed exceeds this (rad/s) stops as diverged.
     """
@@ -111,12 +115,25 @@ class SimulationSettings:
             self, "max_joint_speed", check_positive("max_joint_speed", self.max_joint_speed)
         )
         n = self.t_end / tc
+        if not math.isfinite(n):
+            raise ParameterError(
+                "control_period",
+                f"must leave a finite number of periods in t_end = {self.t_end:g} s",
+                tc,
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ParameterError(
                 "t_end", f"must be a whole number of control periods ({tc:g} s)", self.t_end
             )
         if round(n) < 1:
             raise ParameterError("t_end", "must span at least one control period", self.t_end)
+        if self.log_every > round(n):
+            raise ParameterError(
+                "log_every",
+                f"must be <= the {round(n)} control periods of the run (t_end / control_period): "
+                "a longer decimation logs only the initial sample",
+                self.log_every,
+            )
 
     @property
     def n_control(self) -> int:
@@ -174,18 +191,26 @@ class MetricsSettings:
     ----------
     settling_band : float
         Band of the settling time (rad).
-    late_window : float
-        Length of the final window for "late" metrics and drift rates (s).
+    late_window : float, optional
+        Length of the final window for "late" metrics and drift rates (s); at most the run's
+        ``t_end``. Not given: :data:`DEFAULT_LATE_WINDOW`, or the whole run if it is shorter
+        (a :class:`Scenario` fills it in).
     """
 
     settling_band: float = 0.01
-    late_window: float = 5.0
+    late_window: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(
             self, "settling_band", check_positive("settling_band", self.settling_band)
         )
-        object.__setattr__(self, "late_window", check_positive("late_window", self.late_window))
+        if self.late_window is not None:
+            lw = check_positive("late_window", self.late_window)
+            object.__setattr__(self, "late_window", lw)
+
+
+#: The late window (s) of a scenario that does not give ``metrics.late_window``.
+DEFAULT_LATE_WINDOW = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -201,10 +226,26 @@ class Scenario:
     slave: ArmSpec = field(default_factory=ArmSpec)
     payload: tuple[Payload, ...] = ()
     metrics: MetricsSettings = field(default_factory=MetricsSettings)
+    #: whether ``metrics.late_window`` was left to its default (then not written out)
+    _late_default: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.id, str) or not self.id:
-            raise ParameterError("id", "must be a non-empty string", self.id)
+        check_name("id", self.id)  # also a directory name: runs/<id>/
+        t_end = self.simulation.t_end
+        lw = self.metrics.late_window
+        if lw is None:
+            resolved = dataclasses.replace(
+                self.metrics, late_window=min(DEFAULT_LATE_WINDOW, t_end)
+            )
+            object.__setattr__(self, "metrics", resolved)
+            object.__setattr__(self, "_late_default", True)
+        elif lw > t_end:
+            raise ParameterError(
+                "metrics.late_window",
+                f"must be <= simulation.t_end = {t_end:g} s (it is the end of the run; leave it "
+                f"out for min({DEFAULT_LATE_WINDOW:g} s, t_end))",
+                lw,
+            )
         if type(self.master.model) is not type(self.slave.model):
             raise ParameterError(
                 "slave.model.kind",
@@ -240,7 +281,11 @@ class Scenario:
             "master": _arm_to_dict(self.master),
             "slave": _arm_to_dict(self.slave),
             "payload": [p.to_dict() for p in self.payload],
-            "metrics": dataclasses.asdict(self.metrics),
+            "metrics": {
+                k: v
+                for k, v in dataclasses.asdict(self.metrics).items()
+                if not (k == "late_window" and self._late_default)
+            },
         }
 
     def to_toml(self) -> str:
@@ -449,7 +494,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) ->
     except ParameterError as err:
         raise _fail_prefix("trajectory", err) from None
     return Scenario(
-        id=str(data.get("id", "custom")),
+        id=data.get("id", "custom"),
         description=str(data.get("description", "")),
         simulation=sim,
         trajectory=traj,
@@ -471,6 +516,8 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except (RecursionError, MemoryError):
+        raise ParameterError("--set", "must not nest arrays or tables this deeply", text) from None
 
 
 def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
@@ -526,12 +573,34 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse the TOML file ``path``; any reason it cannot be read is a :class:`ParameterError`.
+
+    Raises
+    ------
+    ParameterError
+        Naming the path, for a file that cannot be read, is not UTF-8 text (a binary file),
+        is not valid TOML or nests arrays or tables too deeply to parse.
+    """
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as err:
         raise ParameterError(str(path), "must be a valid TOML file", str(err)) from None
+    except UnicodeDecodeError as err:
+        raise ParameterError(
+            str(path),
+            "must be a UTF-8 text (TOML) file",
+            f"byte {err.object[err.start]:#04x} at {err.start}",
+        ) from None
+    except (RecursionError, MemoryError):
+        raise ParameterError(
+            str(path), "must not nest arrays or tables this deeply", "(not shown)"
+        ) from None
+    except OSError as err:
+        raise ParameterError(
+            str(path), f"must be a readable file ({err.strerror})", str(path)
+        ) from None
 
 
 def load_scenario(
@@ -564,11 +633,18 @@ def load_scenario(
     if text in builtin_scenarios() and not path.is_file():
         ref = resources.files("teleopsim") / "scenarios" / f"{text}.toml"
         with resources.as_file(ref) as p:
-            data = _read_toml(Path(p))
+            data = read_toml(Path(p))
         base_dir: Path | None = None
     elif path.is_file():
-        data = _read_toml(path)
+        data = read_toml(path)
         base_dir = path.parent
+        if not data:
+            raise ParameterError(
+                text,
+                "must hold a scenario, but the file sets nothing; name a built-in id such as "
+                f"{builtin_scenarios()[0]} (teleopsim scenarios lists them), or give its keys",
+                "an empty file",
+            )
     else:
         raise ParameterError(
             "scenario",
@@ -576,6 +652,11 @@ def load_scenario(
             text,
         )
     merged = {**(overrides or {}), **kw}
-    if merged:
-        data = apply_overrides(data, merged)
-    return scenario_from_dict(data, base_dir)
+    try:
+        if merged:
+            data = apply_overrides(data, merged)
+        return scenario_from_dict(data, base_dir)
+    except RecursionError:
+        raise ParameterError(
+            text, "must not nest tables or arrays this deeply", "(not shown)"
+        ) from None
