@@ -234,17 +234,39 @@ class PiecewiseLinearDelay(DelayProfile):
 
     @classmethod
     def from_csv(cls, path: str | Path) -> PiecewiseLinearDelay:
-        """Read a trace with a header naming columns ``t`` and ``delay`` (both in seconds)."""
+        """Read a trace with a header naming columns ``t`` and ``delay`` (both in seconds).
+
+        Raises
+        ------
+        ParameterError
+            Naming ``file`` (and the line) for a file that is not UTF-8 text, lacks the
+            columns, or has a row without two numbers under them.
+        """
         path = Path(path)
-        with path.open(newline="") as fh:
-            reader = csv.DictReader(fh)
-            cols = reader.fieldnames or []
-            if "t" not in cols or "delay" not in cols:
-                raise ParameterError(
-                    "file", "must be a CSV with columns 't' and 'delay'", str(path)
-                )
-            rows = [(float(r["t"]), float(r["delay"])) for r in reader]
-        return cls(times=tuple(r[0] for r in rows), values=tuple(r[1] for r in rows))
+        times: list[float] = []
+        values: list[float] = []
+        try:
+            with path.open(newline="", encoding="utf-8") as fh:
+                reader = csv.DictReader(fh)
+                cols = reader.fieldnames or []
+                if "t" not in cols or "delay" not in cols:
+                    raise ParameterError(
+                        "file", "must be a CSV with columns 't' and 'delay'", str(path)
+                    )
+                for row in reader:
+                    where = f"file (line {reader.line_num} of {path})"
+                    cells = (row.get("t"), row.get("delay"))
+                    if any(c is None for c in cells):
+                        raise ParameterError(where, "must give both 't' and 'delay'", row)
+                    try:
+                        t, d = (float(c) for c in cells)  # type: ignore[arg-type]
+                    except ValueError:
+                        raise ParameterError(where, "must hold numbers", list(cells)) from None
+                    times.append(t)
+                    values.append(d)
+        except (UnicodeDecodeError, csv.Error):
+            raise ParameterError("file", "must be a UTF-8 text CSV file", str(path)) from None
+        return cls(times=tuple(times), values=tuple(values))
 
     def kinks(self) -> tuple[float, ...]:
         return self.times

@@ -26,7 +26,7 @@ from numba import get_thread_id, njit, prange
 from teleopsim._errors import ParameterError
 from teleopsim.sim import _kernel, _metrics
 from teleopsim.sim.scenario import Scenario
-from teleopsim.sim.simulate import _buffers, pack
+from teleopsim.sim.simulate import _buffers, check_run_memory, pack
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -320,7 +320,10 @@ def simulate_batch(
     Raises
     ------
     ParameterError
-        If the scenarios do not share one structure, or ``threads`` is out of range.
+        If the scenarios do not share one structure, ``threads`` is out of range, or the
+        workspaces (one run's buffers per Numba thread, and one per run with
+        ``trajectories=True``) would exceed the memory budget
+        (:func:`~teleopsim.sim.simulate.memory_budget`).
 
     Examples
     --------
@@ -338,9 +341,11 @@ def simulate_batch(
     max_threads = numba.config.NUMBA_NUM_THREADS
     if threads is not None and (isinstance(threads, bool) or not 1 <= threads <= max_threads):
         raise ParameterError("threads", f"must be an integer in [1, {max_threads}]", threads)
+    N = len(scenarios)
+    # the runs share their simulation settings, so their buffers match to a few kink times
+    check_run_memory(scenarios[0], copies=max_threads + (N if trajectories else 0))
     packs = [pack(sc) for sc in scenarios]
     p0 = packs[0]
-    N = len(packs)
 
     def stack(key: str, dtype: Any = float) -> np.ndarray:
         return np.ascontiguousarray(np.stack([np.asarray(p[key]) for p in packs]), dtype=dtype)

@@ -389,8 +389,6 @@ def _build_delay(table: Any, where: str, base_dir: Path | None) -> DelayProfile:
             if err.field == "delay":  # the profile's own order check names the whole profile
                 raise ParameterError(where, err.requirement, err.value) from None
             raise _fail_prefix(where, err) from None
-        except ValueError as err:
-            raise ParameterError(f"{where}.file", f"must hold numbers ({err})", str(path)) from None
     try:
         return _build_kind(DELAYS, table, where, ExponentialDelay.kind)
     except ParameterError as err:

@@ -2,20 +2,127 @@
 
 from __future__ import annotations
 
+import os
+import re
 import time
 from typing import Any
 
 import numpy as np
 
+from teleopsim._errors import ParameterError
 from teleopsim.controllers import _kernels as ck
 from teleopsim.sim import _kernel
 from teleopsim.sim.integrators import get_integrator
 from teleopsim.sim.result import SimulationResult
 from teleopsim.sim.scenario import Scenario
 
-__all__ = ["kink_times", "pack", "simulate"]
+__all__ = [
+    "check_memory",
+    "check_run_memory",
+    "kink_times",
+    "memory_budget",
+    "pack",
+    "run_memory",
+    "simulate",
+]
 
 ARMS = ("master", "slave")
+
+#: Environment variable that sets the memory budget (bytes, or a size such as ``8G``).
+BUDGET_ENV = "TELEOPSIM_MEMORY_BUDGET"
+#: Default budget: this fraction of the machine's physical memory.
+BUDGET_FRACTION = 0.5
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+
+
+def _size(n: float) -> str:
+    """``n`` bytes for people: ``7.28 TiB``."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    raise AssertionError  # pragma: no cover
+
+
+def memory_budget() -> tuple[int, str]:
+    """The memory (bytes) one run or one sweep may allocate, and where that number comes from.
+
+    ``TELEOPSIM_MEMORY_BUDGET`` (bytes, or with a binary suffix: ``500M``, ``8G``, ``1.5T``)
+    if set, else half of the machine's physical memory.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``TELEOPSIM_MEMORY_BUDGET`` if it is set to something else than a size.
+    """
+    text = os.environ.get(BUDGET_ENV, "").strip()
+    if text:
+        m = re.fullmatch(r"(\d+(?:\.\d*)?)\s*([KMGT]?)i?B?", text, flags=re.IGNORECASE)
+        if m is None or float(m.group(1)) <= 0:
+            raise ParameterError(BUDGET_ENV, "must be a size in bytes such as 500M or 8G", text)
+        return int(float(m.group(1)) * _UNITS[m.group(2).upper()]), f"{BUDGET_ENV}={text}"
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        total = 8 * 2**30
+    return int(BUDGET_FRACTION * total), f"half of this machine's memory; {BUDGET_ENV} sets it"
+
+
+def run_memory(scenario: Scenario) -> tuple[int, int]:
+    """Bytes of the log buffers and of the channel history one run of ``scenario`` allocates.
+
+    The logs hold ``t_end / (control_period * log_every) + 1`` samples of every logged signal;
+    the channel history (the master's samples the slave's delayed reference reads) holds every
+    integrator step, ``t_end / control_period * substeps`` of them, whatever ``log_every``.
+    These are the arrays of :func:`_buffers`; the result's own arrays are views of the logs.
+    """
+    sim = scenario.simulation
+    n = scenario.n_joints
+    nm = len(scenario.master.model.mass_names)
+    n_log = sim.n_control // sim.log_every + 1
+    n_kinks = 1 + 2 * len(scenario.payload) + len(scenario.channel.delay.kinks())
+    n_hist = sim.n_control * sim.substeps + n_kinks + 1
+    logs = 8 * n_log * (2 + 2 * (6 * n + ck.NX + nm + 1))
+    history = 8 * n_hist * (1 + 3 * n)
+    return logs, history
+
+
+def check_memory(field: str, need: int, what: str, advice: str, value: Any) -> None:
+    """Refuse, before allocating anything, work that needs more than :func:`memory_budget`.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``field``, the estimate ``need`` (bytes) of ``what``, the budget and ``advice``
+        (what to change), with ``value`` (the settings that make the size).
+    """
+    budget, source = memory_budget()
+    if need > budget:
+        raise ParameterError(
+            field,
+            f"must fit the memory budget of {_size(budget)} ({source}), but {what} needs about "
+            f"{_size(need)}; {advice}",
+            value,
+        )
+
+
+def check_run_memory(scenario: Scenario, copies: int = 1) -> None:
+    """:func:`check_memory` for ``copies`` simultaneous workspaces of one run of ``scenario``."""
+    logs, history = run_memory(scenario)
+    sim = scenario.simulation
+    what = (
+        f"{'a run' if copies == 1 else f'{copies} runs at once'} (logs {_size(copies * logs)}, "
+        f"channel history {_size(copies * history)})"
+    )
+    advice = (
+        "shorten simulation.t_end or lower simulation.substeps"
+        if history >= logs
+        else "raise simulation.log_every or shorten simulation.t_end"
+    )
+    keys = ("t_end", "control_period", "substeps", "log_every")
+    check_memory(
+        "simulation", copies * (logs + history), what, advice, {k: getattr(sim, k) for k in keys}
+    )
 
 
 def kink_times(scenario: Scenario) -> np.ndarray:
@@ -133,6 +240,14 @@ def simulate(scenario: Scenario, *, raise_on_failure: bool = False) -> Simulatio
         ``status`` is ``"ok"`` or ``"diverged"``; a diverged run keeps every sample logged
         before the failure and says in ``message`` when and why it stopped.
 
+    Raises
+    ------
+    TypeError
+        If ``scenario`` is not a :class:`Scenario` (a dict, a file name: load it first).
+    ParameterError
+        If the run's buffers would exceed the memory budget (:func:`memory_budget`), before
+        anything is allocated.
+
     Examples
     --------
     >>> from teleopsim import load_scenario, simulate
@@ -140,6 +255,12 @@ def simulate(scenario: Scenario, *, raise_on_failure: bool = False) -> Simulatio
     >>> res.status, res.t.shape
     ('ok', (1001,))
     """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(
+            "simulate() takes a Scenario: build one with teleopsim.load_scenario(id_or_file, "
+            f"overrides) or scenario_from_dict(data), not a {type(scenario).__name__}"
+        )
+    check_run_memory(scenario)
     args = pack(scenario)
     bufs = _buffers(args)
     t0 = time.perf_counter()
@@ -148,6 +269,11 @@ def simulate(scenario: Scenario, *, raise_on_failure: bool = False) -> Simulatio
     res = SimulationResult.from_buffers(
         scenario, bufs, int(status), int(n_logged), float(t_fail), int(fail_arm), wall
     )
+    if res.status != "ok":
+        # a diverged run's last samples are huge: their squares overflow to inf in the
+        # metrics, which is their value, not something to warn about
+        with np.errstate(over="ignore", invalid="ignore"):
+            _ = res.metrics
     if raise_on_failure and res.status != "ok":
         from teleopsim.sim.result import SimulationDiverged
 
