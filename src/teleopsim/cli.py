@@ -7,8 +7,8 @@
     teleopsim sweeps | sweep FILE | sweep-report DIR | tune SCENARIO   (teleopsim.sweeps.cli)
 
 Exit codes: 0 success, 2 invalid input (one line naming the field, the requirement and the
-value), 3 a run that diverged (its partial results are still written), 1 anything else.
-``--debug`` shows the traceback.
+value; also a malformed command line), 3 a run that diverged (its partial results are still
+written), 1 anything else. ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import gc
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,6 +28,60 @@ EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_INPUT = 2
 EXIT_DIVERGED = 3
+
+#: The extra (``pip install 'teleopsim[EXTRA]'``) that provides each optional top-level module.
+EXTRAS = {
+    "pandas": "io",
+    "xarray": "io",
+    "h5netcdf": "io",
+    "h5py": "io",
+    "pyarrow": "parquet",
+    "dask": "dask",
+    "distributed": "dask",
+    "pinocchio": "urdf",
+    "playwright": "report",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``--help`` still shows the usage)."""
+
+    def error(self, message: str) -> Any:
+        self.exit(EXIT_INPUT, f"error: {self.prog}: {message}\n")
+
+
+def output_dir(path: str | Path, field: str = "--out") -> Path:
+    """Create the output directory ``path`` (and its parents) and check that it takes files.
+
+    Called before any work starts, so that a bad ``--out`` costs nothing.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``field`` if ``path`` is a file, cannot be created, or is not writable.
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(field, "must be a directory, not an existing file", str(out))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass  # a write test: permissions, a read-only file system, a full quota
+    except OSError as err:
+        why = err.strerror or type(err).__name__
+        raise ParameterError(
+            field, f"must be a directory it can write to ({why})", str(out)
+        ) from None
+    return out
+
+
+def _missing_extra(err: ImportError) -> str:
+    """The line for a missing optional dependency, naming the one extra that provides it."""
+    text = str(err)
+    extra = EXTRAS.get((err.name or "").split(".")[0])
+    if extra is None or "pip install" in text:
+        return f"error: {text}"
+    return f"error: {text}; it comes with an extra: pip install 'teleopsim[{extra}]'"
 
 
 def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
@@ -66,11 +121,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run one scenario and write its results."""
     from teleopsim.io import write_json
     from teleopsim.sim.scenario import load_scenario
-    from teleopsim.sim.simulate import simulate
+    from teleopsim.sim.simulate import check_run_memory, simulate
 
     sc = load_scenario(args.scenario, _parse_sets(args.set))
-    out = Path(args.out) if args.out else Path("runs") / sc.id
-    out.mkdir(parents=True, exist_ok=True)
+    check_run_memory(sc)
+    out = output_dir(args.out if args.out else Path("runs") / sc.id)  # sc.id is a plain name
     t0 = time.perf_counter()
     res = simulate(sc)
     if getattr(args, "console", False):
@@ -117,8 +172,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check a scenario file without running it."""
     from teleopsim.sim.scenario import load_scenario
+    from teleopsim.sim.simulate import check_run_memory
 
     sc = load_scenario(args.file, _parse_sets(args.set))
+    check_run_memory(sc)
     print(f"{args.file}: valid scenario {sc.id!r} ({sc.simulation.n_control} control periods)")
     return EXIT_OK
 
@@ -127,7 +184,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Reproduce the paper: runs, claims, baselines, study, HTML report."""
     from teleopsim.reproduce.run import reproduce
 
-    out = Path(args.out)
+    out = output_dir(args.out)
     t0 = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -148,7 +205,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``teleopsim`` command."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="teleopsim",
         description="Simulate robust controllers of delayed master-slave manipulators.",
     )
@@ -214,10 +271,7 @@ def main(argv: Sequence[str] | None = None, *, console: bool = False) -> int:
     except ImportError as err:
         if args.debug:
             raise
-        print(
-            f"error: {err}; install the extra that provides it (pip install 'teleopsim[io]')",
-            file=sys.stderr,
-        )
+        print(_missing_extra(err), file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

@@ -254,7 +254,7 @@ class DaskExecutor(Executor):
             import dask.distributed as dd
         except ImportError as err:
             raise ImportError(
-                f"{err}; --scheduler needs Dask: pip install 'teleopsim[dask]'"
+                f"{err}; --scheduler needs Dask: pip install 'teleopsim[dask]'", name=err.name
             ) from None
         self._dd = dd
         self._cluster: Any = None
@@ -283,6 +283,13 @@ class DaskExecutor(Executor):
             except (OSError, TimeoutError) as err:
                 raise ParameterError(
                     "--scheduler", f"must be a reachable Dask scheduler ({err})", scheduler
+                ) from None
+            except Exception as err:  # a service that is not Dask: its bytes are no Dask frame
+                raise ParameterError(
+                    "--scheduler",
+                    "must be the address of a Dask scheduler (what answered there is not one: "
+                    f"{type(err).__name__})",
+                    scheduler,
                 ) from None
         self.scheduler = scheduler
 

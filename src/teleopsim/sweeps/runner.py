@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
 from teleopsim._errors import ParameterError
 from teleopsim.sweeps._worker import RunTask, run_chunk
-from teleopsim.sweeps.executors import Executor, WorkerLost, make_executor
+from teleopsim.sweeps.executors import Executor, WorkerLost, available_cores, make_executor
 from teleopsim.sweeps.spec import RunSpec, SweepSpec, load_sweep
 from teleopsim.sweeps.store import SweepStore, write_table
 
@@ -224,8 +225,37 @@ def parse_run_selection(text: str | None, n_runs: int) -> set[int]:
     return out
 
 
-def _chunks(items: Sequence[Any], size: int) -> list[list[Any]]:
-    return [list(items[i : i + size]) for i in range(0, len(items), size)]
+def _pending(spec: SweepSpec, done: Mapping[int, Any]) -> Iterator[RunSpec]:
+    """The runs not in ``done``, made one at a time, draw by draw across the cells (so that a
+    partial sweep is balanced)."""
+    for draw in range(spec.runs):
+        for cell in range(spec.n_cells):
+            index = cell * spec.runs + draw
+            if index not in done:
+                yield spec.run(index)
+
+
+def _chunks(items: Iterable[Any], size: int) -> Iterator[list[Any]]:
+    it = iter(items)
+    while chunk := list(itertools.islice(it, size)):
+        yield chunk
+
+
+def _check_run_memory(spec: SweepSpec, executor: str | Executor, workers: int | None) -> None:
+    """Refuse a sweep whose runs in flight would not fit the memory budget."""
+    import numba
+
+    from teleopsim.sim.scenario import scenario_from_dict
+    from teleopsim.sim.simulate import check_run_memory
+
+    # every task's simulate_batch takes one workspace per Numba thread of its process
+    threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    if isinstance(executor, Executor):
+        procs = 1 if executor.name == "inprocess" else executor.workers
+    else:
+        procs = 1 if executor == "batch" else (workers or available_cores())
+    for data in spec.bases.values():
+        check_run_memory(scenario_from_dict(data), copies=procs * threads)
 
 
 def run_sweep(
@@ -278,7 +308,8 @@ def run_sweep(
     Raises
     ------
     ParameterError
-        For an invalid sweep or a directory of another sweep, before any run.
+        For an invalid sweep, a directory of another sweep or in use by another sweep, or
+        runs that would not fit the memory budget, before any run.
     SweepInterrupted
         On Ctrl-C, after persisting what finished and writing the table.
     """
@@ -293,8 +324,14 @@ def run_sweep(
         import xarray  # noqa: F401  (fail before running, not after)
     if chunk_size is not None and (isinstance(chunk_size, bool) or chunk_size < 1):
         raise ParameterError("chunk_size", "must be an integer >= 1", chunk_size)
+    _check_run_memory(spec, executor, workers)
     store = SweepStore(out)
-    done = store.prepare(spec.to_dict(), spec.hash)
+    store.lock()
+    try:
+        done = store.prepare(spec.to_dict(), spec.hash)
+    except BaseException:
+        store.unlock()
+        raise
     done = {i: r for i, r in done.items() if 0 <= i < spec.n_runs}
     sessions = store.sessions()
     session = 1 + max(
@@ -308,9 +345,6 @@ def run_sweep(
         session=session,
     )
     failed_before = sum(1 for r in done.values() if r.get("status") != "ok")
-    seeds = spec.seeds()
-    pending = [spec.run(i, seeds) for i in range(spec.n_runs) if i not in done]
-    pending.sort(key=lambda r: (r.draw, r.cell))  # interleave cells: a partial sweep is balanced
     bar = (
         progress
         if isinstance(progress, Progress)
@@ -318,31 +352,30 @@ def run_sweep(
     )
     own = not isinstance(executor, Executor)
     ex: Executor | None = None
-    if pending:  # a scheduler that cannot be reached fails here, before anything is written
-        ex = (
-            executor
-            if isinstance(executor, Executor)
-            else make_executor(workers, scheduler, executor)
-        )
+    if len(done) < spec.n_runs:  # an unreachable scheduler fails here, before anything is written
+        try:
+            ex = (
+                executor
+                if isinstance(executor, Executor)
+                else make_executor(workers, scheduler, executor)
+            )
+        except BaseException:
+            store.unlock()
+            raise
     interrupted = False
     try:
         if ex is not None:
             summary.executor = ex.describe()
             size = chunk_size or max(DEFAULT_CHUNK, 2 * ex.threads_per_task)
-            by_index = {r.index: r for r in pending}
-            tasks = [
-                [
-                    RunTask(
-                        r.index,
-                        spec.bases[r.base],
-                        r.overrides,
-                        spec.payload_window,
-                        r.index in keep,
-                    )
-                    for r in chunk
-                ]
-                for chunk in _chunks(pending, size)
-            ]
+            by_index: dict[int, RunSpec] = {}  # the runs handed out and not yet recorded
+
+            def task(r: RunSpec) -> RunTask:
+                by_index[r.index] = r
+                return RunTask(
+                    r.index, spec.bases[r.base], r.overrides, spec.payload_window, r.index in keep
+                )
+
+            tasks = ([task(r) for r in chunk] for chunk in _chunks(_pending(spec, done), size))
             fn: Callable[[list[RunTask]], Any] = functools.partial(
                 run_chunk, threads=ex.threads_per_task
             )
@@ -377,6 +410,7 @@ def run_sweep(
                 "interrupted": interrupted,
             }
         )
+        store.unlock()
     if interrupted:
         raise SweepInterrupted(summary)
     return summary
@@ -392,7 +426,8 @@ def _persist(
     summary: SweepSummary,
     bar: Progress,
 ) -> None:
-    """Record the runs of one finished chunk (or count them lost)."""
+    """Record the runs of one finished chunk (or count them lost); they leave ``by_index``."""
+    runs = {t.index: by_index.pop(t.index) for t in chunk}
     if isinstance(result, WorkerLost):
         summary.lost += len(chunk)
         return
@@ -407,7 +442,7 @@ def _persist(
     lines = []
     n_fail = 0
     for rec, res in items:
-        run = by_index[int(rec["run"])]
+        run = runs[int(rec["run"])]
         if res is not None:
             store.timeseries_dir.mkdir(parents=True, exist_ok=True)
             res.to_netcdf(store.timeseries_dir / f"run-{run.index:06d}.nc")

@@ -41,9 +41,16 @@ default), ``"relative"`` (``base * (1 + value)``, e.g. ``+-10 %`` as ``low = -0.
 base scenario (after ``overrides``); a list parameter is scaled element-wise.
 
 Every axis is checked before any run: its key must be a scenario key and each extreme (every
-grid value; ``low`` and ``high`` of a uniform draw, ``mean`` of a normal one, ``low`` and
-``high - 1`` of integers) must give a valid scenario on every base. A random draw that is invalid
-all the same (a normal tail) is recorded as a run with status ``"invalid"``.
+value of a ``values`` list; ``start`` and ``stop`` of a ``linspace`` or ``geomspace``; ``low`` and
+``high`` of a uniform draw, ``mean`` of a normal one, ``low`` and ``high - 1`` of integers) must
+give a valid scenario on every base. A run that is invalid all the same (a normal tail, a grid
+point between two valid ends) is recorded as a run with status ``"invalid"``.
+
+The ``id`` names the default output folder ``runs/sweeps/<id>/``, so it must be a plain name
+(letters, digits, ``.``, ``_``, ``-``). Before any scenario is loaded, the sweep's table
+(:data:`RECORD_BYTES` per run, held in memory when it is written) must fit the memory budget
+(:func:`teleopsim.sim.simulate.memory_budget`). Runs are generated one at a time
+(:meth:`SweepSpec.run`), so a large sweep starts at once.
 """
 
 from __future__ import annotations
@@ -51,7 +58,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
@@ -60,7 +66,7 @@ from typing import Any
 
 import numpy as np
 
-from teleopsim._errors import ParameterError
+from teleopsim._errors import ParameterError, check_name
 
 __all__ = [
     "BASE_KEY",
@@ -69,6 +75,7 @@ __all__ = [
     "SweepSpec",
     "builtin_sweeps",
     "load_sweep",
+    "spec_hash",
     "sweep_from_dict",
 ]
 
@@ -105,6 +112,9 @@ _DISTS = ("uniform", "loguniform", "normal", "integers")
 _SCALES = ("absolute", "relative", "factor")
 _COMBINE = ("product", "zip")
 _MAX_SEED = 2**63
+#: Memory (bytes) one run's record takes while the table is built from the journal (measured:
+#: ~8 KiB parsed, as much again in the table's columns).
+RECORD_BYTES = 16 * 2**10
 
 
 def _is_number(x: Any) -> bool:
@@ -124,6 +134,12 @@ def _finite(where: str, x: Any) -> float:
 def _canonical(obj: Any) -> str:
     """Compact, key-sorted JSON (the form values are compared and hashed in)."""
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def spec_hash(spec: Mapping[str, Any]) -> str:
+    """:attr:`SweepSpec.hash` of a resolved spec (:meth:`SweepSpec.to_dict`, or its JSON)."""
+    d = {k: v for k, v in spec.items() if k != "description"}
+    return hashlib.sha256(_canonical(d).encode()).hexdigest()
 
 
 def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -180,6 +196,8 @@ class Axis:
         Column name in the results table (default: the key).
     values : tuple or None
         Grid values (as in the file, before ``scale``); ``None`` for a random axis.
+    spaced : bool
+        Whether the grid came from ``linspace`` or ``geomspace`` (only its ends are checked).
     labels : tuple of str or None
         Display labels of the grid values; when given, the table holds the label.
     dist : str or None
@@ -194,6 +212,7 @@ class Axis:
     key: str
     name: str
     values: tuple[Any, ...] | None = None
+    spaced: bool = False
     labels: tuple[str, ...] | None = None
     dist: str | None = None
     params: dict[str, float] = field(default_factory=dict)
@@ -223,7 +242,8 @@ class Axis:
     def extremes(self) -> list[tuple[str, Any]]:
         """``(field, value)`` pairs checked before any run (see the module docstring)."""
         if self.values is not None:
-            return [(f"{self.where}.values[{j}]", v) for j, v in enumerate(self.values)]
+            ends = (0, len(self.values) - 1) if self.spaced else range(len(self.values))
+            return [(f"{self.where}.values[{j}]", self.values[j]) for j in sorted(set(ends))]
         p = self.params
         if self.dist == "normal":
             return [(f"{self.where}.mean", p["mean"])]
@@ -348,6 +368,7 @@ def _parse_axis(k: int, raw: Any) -> Axis:
         key=key,
         name=name,
         values=tuple(values),
+        spaced=source != "values",
         labels=labels,
         scale=scale,
     )
@@ -528,8 +549,12 @@ class SweepSpec:
     def seeds(self) -> list[int]:
         """The run seeds: one per draw index (common draws) or one per run."""
         n = self.runs if self.common_draws else self.n_runs
-        children = np.random.SeedSequence(self.seed).spawn(n)
-        return [int(c.generate_state(1, np.uint64)[0] >> np.uint64(1)) for c in children]
+        return [self.child_seed(k) for k in range(n)]
+
+    def child_seed(self, k: int) -> int:
+        """Seed ``k`` of :meth:`seeds`, computed alone: child ``k`` of ``SeedSequence(seed)``."""
+        child = np.random.SeedSequence(self.seed, spawn_key=(k,))
+        return int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
     def run(self, index: int, seeds: Sequence[int] | None = None) -> RunSpec:
         """The :class:`RunSpec` of run ``index``.
@@ -539,13 +564,13 @@ class SweepSpec:
         index : int
             Run number in ``[0, n_runs)``.
         seeds : sequence of int, optional
-            :meth:`seeds`, if already computed (saves spawning them again).
+            :meth:`seeds`, if already computed; otherwise only this run's seed is computed.
         """
         if not _is_int(index) or not 0 <= index < self.n_runs:
             raise ParameterError("run", f"must be an integer in [0, {self.n_runs})", index)
-        seeds = self.seeds() if seeds is None else seeds
         cell, draw = divmod(index, self.runs)
-        seed = seeds[draw] if self.common_draws else seeds[index]
+        k = draw if self.common_draws else index
+        seed = self.child_seed(k) if seeds is None else seeds[k]
         picks = {a.position: j for a, j in zip(self.grid_axes, self.cell_values(cell), strict=True)}
         base = self.base
         bax = self.base_axis
@@ -627,9 +652,7 @@ class SweepSpec:
     @property
     def hash(self) -> str:
         """SHA-256 of :meth:`to_dict` without the description: equal iff the runs are equal."""
-        d = self.to_dict()
-        d.pop("description")
-        return hashlib.sha256(_canonical(d).encode()).hexdigest()
+        return spec_hash(self.to_dict())
 
     def describe(self) -> str:
         """A few lines saying what the sweep runs."""
@@ -774,9 +797,7 @@ def sweep_from_dict(
             raise ParameterError(
                 k, "is not a known key; known keys: " + ", ".join(_TOP_KEYS), data[k]
             )
-    sid = data.get("id", Path(source).stem if source else "sweep")
-    if not isinstance(sid, str) or not sid:
-        raise ParameterError("id", "must be a non-empty string", sid)
+    sid = check_name("id", data.get("id", Path(source).stem if source else "sweep"))
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ParameterError("description", "must be a string", desc)
@@ -836,6 +857,7 @@ def sweep_from_dict(
                     f"must have {n0} entries like {grid[0].where} to be zipped",
                     len(a.values or ()),
                 )
+    _check_table_memory(axes, combine, runs)
     bax = next((a for a in axes if a.key == BASE_KEY), None)
     if "base" in data and bax is not None:
         raise ParameterError(
@@ -874,6 +896,22 @@ def sweep_from_dict(
     return spec
 
 
+def _check_table_memory(axes: Sequence[Axis], combine: str, runs: int) -> None:
+    """Refuse a sweep whose table would not fit the memory budget, before loading anything."""
+    from teleopsim.sim.simulate import check_memory
+
+    sizes = [len(a.values or ()) for a in axes if a.is_grid]
+    cells = (sizes[0] if sizes else 1) if combine == "zip" else math.prod(sizes)
+    n = cells * runs
+    check_memory(
+        "runs",
+        n * RECORD_BYTES,
+        f"the table of {n} runs ({cells} cells x {runs} draws, {RECORD_BYTES // 2**10} KiB each)",
+        "use fewer runs or fewer grid values, or split the sweep into several",
+        runs,
+    )
+
+
 def builtin_sweeps() -> list[str]:
     """Ids of the sweeps shipped with teleopsim."""
     root = resources.files("teleopsim") / "sweeps" / "builtin"
@@ -905,15 +943,17 @@ def load_sweep(id_or_path: str | Path, **changes: Any) -> SweepSpec:
     >>> spec.run(1001).base, spec.run(1001).draw
     ('paper-anftsmc-v1', 1)
     """
+    from teleopsim.sim.scenario import read_toml
+
     text = str(id_or_path)
     path = Path(text)
     if not path.is_file() and text in builtin_sweeps():
         ref = resources.files("teleopsim") / "sweeps" / "builtin" / f"{text}.toml"
         with resources.as_file(ref) as p:
-            data, base_dir = _read(Path(p)), None
+            data, base_dir = read_toml(Path(p)), None
         source = text
     elif path.is_file():
-        data, base_dir = _read(path), path.parent
+        data, base_dir = read_toml(path), path.parent
         source = str(path)
     else:
         raise ParameterError(
@@ -927,12 +967,9 @@ def load_sweep(id_or_path: str | Path, **changes: Any) -> SweepSpec:
         if extra:
             data["overrides"] = {**_flatten(data.get("overrides", {})), **_flatten(extra)}
         data.update(changes)
-    return sweep_from_dict(data, base_dir, source)
-
-
-def _read(path: Path) -> dict[str, Any]:
     try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError(str(path), "must be a valid TOML file", str(err)) from None
+        return sweep_from_dict(data, base_dir, source)
+    except RecursionError:
+        raise ParameterError(
+            text, "must not nest tables or arrays this deeply", "(not shown)"
+        ) from None

@@ -2,11 +2,16 @@
 
 ``DIR/sweep.json``
     The resolved sweep (:meth:`SweepSpec.to_dict`) and its hash. A sweep restarted into a
-    directory made by a different spec is refused.
+    directory made by a different spec is refused, and so is a ``sweep.json`` whose spec does
+    not match its hash (damaged or edited).
 ``DIR/runs.jsonl``
     The journal: one JSON line per finished run, appended, flushed and ``fsync``-ed as soon as
-    the run's result reaches this process. It is the source of truth; a torn last line (the
-    process killed while writing it) is dropped and cut off when the sweep resumes.
+    the run's result reaches this process. It is the source of truth. A line that is not a
+    complete record (torn by a crash, damaged on disk) is skipped, so that only its run is
+    redone when the sweep resumes; a torn last line is cut off before new lines are appended.
+``DIR/sweep.lock``
+    Held (``flock``) by the ``teleopsim sweep`` running in the directory, with its pid: a
+    second sweep on the same directory refuses to start.
 ``DIR/sessions.jsonl``
     One line per invocation: what it found done, ran, failed and lost, on which executor.
 ``DIR/results.parquet`` (or ``results.csv`` without pyarrow)
@@ -19,6 +24,7 @@
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import math
 import os
@@ -40,6 +46,7 @@ __all__ = [
 JOURNAL = "runs.jsonl"
 SPEC = "sweep.json"
 SESSIONS = "sessions.jsonl"
+LOCK = "sweep.lock"
 FORMAT_VERSION = 1
 
 #: The fixed leading columns of the table.
@@ -60,10 +67,12 @@ def _dumps(obj: Any) -> str:
 
 
 def read_journal(path: str | Path) -> tuple[dict[int, dict[str, Any]], int]:
-    """Records of a journal by run index, and the byte length of its intact part.
+    """Records of a journal by run index, and the byte length up to its last complete line.
 
-    Lines that are not complete JSON objects (a torn last line) end the intact part; a
-    repeated index keeps its first record.
+    A line that is not a JSON object with an integer ``run`` (torn or damaged) is skipped:
+    the records after it are kept and its run counts as not done. A last line without its
+    newline (written partly when the process died) lies past the returned length. A repeated
+    index keeps its first record.
     """
     records: dict[int, dict[str, Any]] = {}
     p = Path(path)
@@ -74,14 +83,14 @@ def read_journal(path: str | Path) -> tuple[dict[int, dict[str, Any]], int]:
         for raw in fh:
             if not raw.endswith(b"\n"):
                 break  # torn: written partly when the process died
+            good += len(raw)
             try:
                 rec = json.loads(raw)
-            except ValueError:
-                break
-            if not isinstance(rec, dict) or "run" not in rec:
-                break
-            records.setdefault(int(rec["run"]), rec)
-            good += len(raw)
+            except (ValueError, RecursionError):
+                continue
+            run = rec.get("run") if isinstance(rec, dict) else None
+            if isinstance(run, int) and not isinstance(run, bool):
+                records.setdefault(run, rec)
     return records, good
 
 
@@ -97,6 +106,7 @@ class SweepStore:
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root)
         self._fh: Any = None
+        self._lock: Any = None
 
     @property
     def journal_path(self) -> Path:
@@ -110,23 +120,83 @@ class SweepStore:
 
     # ----------------------------------------------------------------- spec
     def read_spec(self) -> dict[str, Any] | None:
-        """The stored ``sweep.json``, or ``None``."""
-        p = self.root / SPEC
-        if not p.is_file():
-            return None
-        return json.loads(p.read_text())
-
-    def prepare(self, spec_dict: Mapping[str, Any], spec_hash: str) -> dict[int, dict[str, Any]]:
-        """Create or check the directory for a sweep; return the runs already finished.
+        """The stored ``sweep.json``, or ``None`` if there is none.
 
         Raises
         ------
         ParameterError
-            If the directory holds a sweep of a different spec, or a journal without a spec.
+            Naming the file if it is not JSON or its spec does not match its hash.
+        """
+        from teleopsim.sweeps.spec import spec_hash
+
+        p = self.root / SPEC
+        if not p.is_file():
+            return None
+        try:
+            doc = json.loads(p.read_bytes())
+        except (ValueError, RecursionError) as err:
+            why = f"not JSON ({err})" if isinstance(err, ValueError) else "nested too deeply"
+            doc = None
+        else:
+            spec = doc.get("spec") if isinstance(doc, dict) else None
+            why = "its spec does not match its hash"
+            if isinstance(spec, dict) and doc.get("hash") == spec_hash(spec):
+                return doc
+        raise ParameterError(
+            str(p),
+            "must be the sweep.json that teleopsim sweep wrote; restore it, or start over in "
+            "another directory",
+            why,
+        )
+
+    def lock(self) -> None:
+        """Create the directory and take its lock for this process (see ``sweep.lock``).
+
+        Raises
+        ------
+        ParameterError
+            Naming ``--out`` if another process holds the lock.
+        """
+        self.root.mkdir(parents=True, exist_ok=True)
+        fh = (self.root / LOCK).open("a+")
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise ParameterError(
+                "--out",
+                f"is in use by another running sweep (pid {holder}, {LOCK}); wait for it to "
+                "finish or use another directory",
+                str(self.root),
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        self._lock = fh
+
+    def unlock(self) -> None:
+        """Release the lock taken by :meth:`lock` (idempotent)."""
+        if self._lock is not None:
+            self._lock.close()  # closing the file releases the flock
+            self._lock = None
+
+    def prepare(self, spec_dict: Mapping[str, Any], spec_hash: str) -> dict[int, dict[str, Any]]:
+        """Create or check the directory for a sweep; return the runs already finished.
+
+        Call :meth:`lock` first when the sweep is to run.
+
+        Raises
+        ------
+        ParameterError
+            If the directory holds a sweep of a different spec, a damaged ``sweep.json``, or
+            a journal without a spec.
         """
         stored = self.read_spec()
         if stored is not None:
-            if stored.get("hash") != spec_hash:
+            if stored["hash"] != spec_hash:
                 raise ParameterError(
                     "--out",
                     "holds a sweep of a different spec (hash "
