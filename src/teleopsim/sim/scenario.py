@@ -639,8 +639,8 @@ def load_scenario(
         if not data:
             raise ParameterError(
                 text,
-                "must hold a scenario, but the file sets nothing; name a built-in id such as "
-                f"{builtin_scenarios()[0]} (teleopsim scenarios lists them), or give its keys",
+                "must hold a scenario, but the file sets nothing; name a built-in id instead "
+                "(teleopsim scenarios lists them, e.g. paper-anftsmc-v1) or write its keys",
                 "an empty file",
             )
     else:

@@ -54,6 +54,7 @@ def _summary_line(s: Any) -> str:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run (or resume) a sweep."""
+    from teleopsim.cli import output_dir
     from teleopsim.sweeps.runner import SweepInterrupted, parse_run_selection, run_sweep
     from teleopsim.sweeps.spec import load_sweep
 
@@ -63,7 +64,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  hash {spec.hash[:16]}")
         return EXIT_OK
     keep = parse_run_selection(args.timeseries, spec.n_runs)
-    out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec.id
+    out = output_dir(args.out if args.out else Path("runs") / "sweeps" / spec.id)  # a plain id
     if not args.quiet:
         print(spec.describe().splitlines()[0] + f" -> {out}/", flush=True)
     _sigterm_as_interrupt()
@@ -112,9 +113,12 @@ def cmd_sweeps(args: argparse.Namespace) -> int:
 
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     """Draw a sweep's report."""
+    from teleopsim.cli import output_dir
     from teleopsim.sweeps.report import write_report
 
-    path = write_report(args.dir, args.out, kind=args.kind)
+    path = write_report(
+        args.dir, None if args.out is None else output_dir(args.out), kind=args.kind
+    )
     if not args.quiet:
         print(f"report: {path.resolve()}")
     return EXIT_OK
@@ -122,14 +126,14 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune parameters of a scenario."""
-    from teleopsim.cli import _parse_sets
+    from teleopsim.cli import _parse_sets, output_dir
     from teleopsim.sim.scenario import load_scenario
     from teleopsim.sweeps.tune import Objective, parse_params, tune
 
     sc = load_scenario(args.scenario, _parse_sets(args.set))
     params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
     obj = Objective(args.objective)
-    out = Path(args.out) if args.out else Path("runs") / "tune" / sc.id
+    out = output_dir(args.out if args.out else Path("runs") / "tune" / sc.id)  # a plain id
     if not args.quiet:
         names = ", ".join(f"{p.name} in [{p.low:g}, {p.high:g}]" for p in params)
         print(f"tune {sc.id}: {names}; minimise {args.aggregate} of {obj.text}", flush=True)

@@ -88,14 +88,18 @@ class Objective:
     def __init__(self, text: str, known: Sequence[str] | None = None) -> None:
         self.text = text
         known = list(known) if known is not None else metric_columns()
+        self.names: list[str] = []
         try:
             tree = ast.parse(text, mode="eval")
+            self._check(tree.body, known)
         except SyntaxError as err:
             raise ParameterError(
                 "--objective", f"must be an expression ({err.msg})", text
             ) from None
-        self.names: list[str] = []
-        self._check(tree.body, known)
+        except (RecursionError, MemoryError):
+            raise ParameterError(
+                "--objective", "must not nest operators or parentheses this deeply", text
+            ) from None
         self._tree = tree.body
 
     def _dotted(self, node: ast.expr) -> str | None:
