@@ -119,6 +119,20 @@ CASES: list[tuple[str, Callable[[Path], list[str]], str]] = [
         "id: must be",
     ),
     ("t_end-1e9", lambda t: ["run", SC, "--set", "simulation.t_end=1e9"], "memory budget"),
+    (
+        "tune-t_end-1e9",
+        lambda t: [
+            "tune",
+            SC,
+            "--set",
+            "simulation.t_end=1e9",
+            "--params",
+            "K=1:10",
+            "--objective",
+            "slave.late_rms",
+        ],
+        "memory budget",
+    ),
     ("t_end-1e5", lambda t: ["run", SC, "--set", "simulation.t_end=1e5"], "memory budget"),
     ("substeps-1e8", lambda t: ["run", SC, "--set", "simulation.substeps=100000000"], "budget"),
     (

@@ -17,8 +17,13 @@ A scenario file is a TOML document (see ``src/teleopsim/scenarios/`` for the bui
 
 Every key has a default, so a file states only what differs. Unknown keys, wrong types and
 invalid values raise :class:`~teleopsim._errors.ParameterError` naming the dotted key.
-:meth:`Scenario.to_toml` writes every parameter out, so a saved scenario repeats its run
-exactly.
+:meth:`Scenario.to_toml` writes every parameter out (except a ``metrics.late_window`` left to
+its default, which follows ``t_end``), so a saved scenario repeats its run exactly.
+
+The ``id`` is a plain name (letters, digits, ``.``, ``_``, ``-``): it names the default output
+folder ``runs/<id>/``. ``simulation.log_every`` is at most the run's number of control periods
+and ``metrics.late_window`` at most ``t_end``. How much memory a run needs is checked by
+:func:`teleopsim.sim.simulate.check_run_memory`.
 """
 
 from __future__ import annotations

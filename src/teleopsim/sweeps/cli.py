@@ -128,9 +128,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
     """Tune parameters of a scenario."""
     from teleopsim.cli import _parse_sets, output_dir
     from teleopsim.sim.scenario import load_scenario
+    from teleopsim.sim.simulate import check_run_memory
     from teleopsim.sweeps.tune import Objective, parse_params, tune
 
     sc = load_scenario(args.scenario, _parse_sets(args.set))
+    check_run_memory(sc)
     params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
     obj = Objective(args.objective)
     out = output_dir(args.out if args.out else Path("runs") / "tune" / sc.id)  # a plain id
