@@ -83,7 +83,7 @@ def run_memory(scenario: Scenario) -> tuple[int, int]:
     n_kinks = 1 + 2 * len(scenario.payload) + len(scenario.channel.delay.kinks())
     n_hist = sim.n_control * sim.substeps + n_kinks + 1
     logs = 8 * n_log * (2 + 2 * (6 * n + ck.NX + nm + 1))
-    history = 8 * n_hist * (1 + 3 * n)
+    history = 8 * n_hist * (1 + 4 * n)  # t, q, dq and both one-sided accelerations
     return logs, history
 
 
