@@ -254,14 +254,16 @@ class PiecewiseLinearDelay(DelayProfile):
                         "file", "must be a CSV with columns 't' and 'delay'", str(path)
                     )
                 for row in reader:
-                    where = f"file (line {reader.line_num} of {path})"
+                    line = f"line {reader.line_num} of {path.name}"
                     cells = (row.get("t"), row.get("delay"))
                     if any(c is None for c in cells):
-                        raise ParameterError(where, "must give both 't' and 'delay'", row)
+                        raise ParameterError("file", f"{line} must give both 't' and 'delay'", row)
                     try:
                         t, d = (float(c) for c in cells)  # type: ignore[arg-type]
                     except ValueError:
-                        raise ParameterError(where, "must hold numbers", list(cells)) from None
+                        raise ParameterError(
+                            "file", f"{line} must hold numbers", list(cells)
+                        ) from None
                     times.append(t)
                     values.append(d)
         except (UnicodeDecodeError, csv.Error):
