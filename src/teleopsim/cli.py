@@ -20,7 +20,7 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from teleopsim._errors import ParameterError
 
@@ -46,27 +46,41 @@ EXTRAS = {
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (``--help`` still shows the usage)."""
 
-    def error(self, message: str) -> Any:
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_INPUT, f"error: {self.prog}: {message}\n")
 
 
-def output_dir(path: str | Path, field: str = "--out") -> Path:
-    """Create the output directory ``path`` (and its parents) and check that it takes files.
+def output_dir(path: str | Path, field: str = "--out", create: bool = True) -> Path:
+    """Check that files can be written to the output directory ``path``, before any work.
 
-    Called before any work starts, so that a bad ``--out`` costs nothing.
+    Parameters
+    ----------
+    path : str or Path
+        The directory.
+    field : str
+        The option named in the error.
+    create : bool
+        Create ``path`` (and its parents); with ``False``, a missing ``path`` is checked by
+        its nearest existing parent, which must be a writable directory.
 
     Raises
     ------
     ParameterError
-        Naming ``field`` if ``path`` is a file, cannot be created, or is not writable.
+        Naming ``field`` if ``path`` (or the parent checked) is a file, cannot be created, or
+        is not writable.
     """
     out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise ParameterError(field, "must be a directory, not an existing file", str(out))
+    probe = out
+    while not create and not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        what = "an existing file" if probe == out else f"inside the file {probe}"
+        raise ParameterError(field, f"must be a directory, not {what}", str(out))
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out):
-            pass  # a write test: permissions, a read-only file system, a full quota
+        if create:
+            out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=probe):
+            pass  # a write test: permissions, a read-only file system
     except OSError as err:
         why = err.strerror or type(err).__name__
         raise ParameterError(

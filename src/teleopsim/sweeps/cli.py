@@ -135,7 +135,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     check_run_memory(sc)
     params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
     obj = Objective(args.objective)
-    out = output_dir(args.out if args.out else Path("runs") / "tune" / sc.id)  # a plain id
+    out = Path(args.out) if args.out else Path("runs") / "tune" / sc.id  # sc.id: a plain name
+    output_dir(out, create=False)  # tune() creates it once the bounds are checked
     if not args.quiet:
         names = ", ".join(f"{p.name} in [{p.low:g}, {p.high:g}]" for p in params)
         print(f"tune {sc.id}: {names}; minimise {args.aggregate} of {obj.text}", flush=True)
