@@ -2,6 +2,7 @@
 
     teleopsim run SCENARIO [--out DIR] [--set KEY=VALUE ...] [--format csv|netcdf|mat]
     teleopsim scenarios
+    teleopsim keys [SCENARIO] [--set KEY=VALUE ...]
     teleopsim validate FILE [--set KEY=VALUE ...]
     teleopsim reproduce [--out DIR] [--no-study]
     teleopsim sweeps | sweep FILE | sweep-report DIR | tune SCENARIO   (teleopsim.sweeps.cli)
@@ -14,6 +15,7 @@ written), 1 anything else. ``--debug`` shows the traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import sys
 import tempfile
@@ -112,23 +114,45 @@ def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
     return out
 
 
-def _fmt(x: Any, spec: str = ".4g") -> str:
-    return "never" if x is None else format(x, spec)
-
-
 def _summary(res: Any) -> list[str]:
+    """The run's key numbers, each labelled with its window (the late one of the README)."""
     m = res.metrics
+    t_end = m["t_end"]
+    late = f"late window {max(t_end - m['late_window'], 0.0):g}-{t_end:g} s"
     lines = []
     for arm in ("master", "slave"):
         tr = m[arm]["tracking"]
+        ts = tr["settling_time"]
+        settled = "not reached" if ts is None else f"{ts:.4g} s"
         lines.append(
-            f"  {arm:6s} {m[arm]['controller']:8s} settling {_fmt(tr['settling_time'])} s, "
-            f"late RMS error {_fmt(tr['late']['rms'], '.3e')} rad, "
-            f"chattering {_fmt(m[arm]['chattering'], '.4g')} N m/s"
+            f"  {arm:6s} {m[arm]['controller']:8s} settling into {m['settling_band']:g} rad: "
+            f"{settled}; {late}: RMS error {tr['late']['rms']:.3e} rad, "
+            f"chattering {m[arm]['chattering_late']:.4g} N m/s"
         )
     mm = m["mismatch"]["late"]
-    lines.append(f"  master-slave mismatch q_m - q_s: late RMS {_fmt(mm['rms'], '.3e')} rad")
+    lines.append(f"  master-slave mismatch q_m - q_s, {late}: RMS {mm['rms']:.3e} rad")
     return lines
+
+
+def _with_provenance(sc: Any, overrides: dict[str, Any]) -> Any:
+    """``sc`` with its description marked as changed by the ``--set`` overrides (if any)."""
+    if not overrides or "description" in overrides:
+        return sc
+    from teleopsim.sim.keys import toml_value
+
+    sets = ", ".join(f"{k}={toml_value(v)}" for k, v in overrides.items())
+    return dataclasses.replace(sc, description=f"{sc.description} [changed by --set {sets}]")
+
+
+def _resolved_toml(sc: Any, source: str, overrides: dict[str, Any]) -> str:
+    """The ``scenario.toml`` of a run: every parameter, after a comment saying where from."""
+    from teleopsim.sim.keys import toml_value
+
+    head = [f"# resolved from {source}"]
+    if overrides:
+        head.append("# with the overrides (--set):")
+        head += [f"#   {k} = {toml_value(v)}" for k, v in overrides.items()]
+    return "\n".join(head) + "\n" + sc.to_toml()
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -137,8 +161,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     from teleopsim.sim.scenario import load_scenario
     from teleopsim.sim.simulate import check_run_memory, simulate
 
-    sc = load_scenario(args.scenario, _parse_sets(args.set))
+    overrides = _parse_sets(args.set)
+    sc = _with_provenance(load_scenario(args.scenario, overrides), overrides)
     check_run_memory(sc)
+    if args.format == "netcdf":  # before the run, not after it
+        from teleopsim.io import check_option_extra
+
+        check_option_extra("xarray", "--format", args.format)
     out = output_dir(args.out if args.out else Path("runs") / sc.id)  # sc.id is a plain name
     t0 = time.perf_counter()
     res = simulate(sc)
@@ -146,7 +175,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         # this process ends after the command: the ~10^5 objects Numba has built so far are
         # left out of the collector's full passes while the figures are drawn (~0.1 s less)
         gc.freeze()
-    (out / "scenario.toml").write_text(sc.to_toml())
+    (out / "scenario.toml").write_text(_resolved_toml(sc, args.scenario, overrides))
     if args.format == "csv":
         res.to_csv(out / "timeseries.csv")
     elif args.format == "netcdf":
@@ -183,6 +212,30 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_keys(args: argparse.Namespace) -> int:
+    """List every key a scenario accepts: current value, unit and allowed values."""
+    from teleopsim.sim.keys import scenario_keys
+    from teleopsim.sim.scenario import load_scenario, scenario_from_dict
+
+    overrides = _parse_sets(args.set)
+    if args.scenario is None:
+        from teleopsim.sim.scenario import apply_overrides
+
+        sc = scenario_from_dict(apply_overrides({}, overrides))
+    else:
+        sc = load_scenario(args.scenario, overrides)
+    rows = [(k.key, k.value, k.unit, k.allowed) for k in scenario_keys(sc)]
+    head = ("key", "value", "unit", "allowed")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(3)]
+    for r in [head, *rows]:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) + "  " + r[3])
+    print(
+        "(keys of another kind: teleopsim keys SCENARIO --set slave.controller.kind=smc; "
+        "units: s-2 is 1/s^2)"
+    )
+    return EXIT_OK
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check a scenario file without running it."""
     from teleopsim.sim.scenario import load_scenario
@@ -207,14 +260,33 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     summary = reproduce(out, study=not args.no_study, progress=progress)
     if not args.quiet:
-        for mode in ("zoh", "continuous"):
-            held = sum(c["holds"] for c in summary["claims"][mode])
-            print(f"claims ({mode}): {held} of {len(summary['claims'][mode])} hold")
-        for c in summary["claims"]["zoh"]:
-            print(f"  {'holds        ' if c['holds'] else 'does not hold'}  {c['claim']}")
+        laws = {"claims": "literal law", "claims_remedied": "remedied law"}
+        for key, law in laws.items():
+            for mode in ("zoh", "continuous"):
+                held = sum(c["holds"] for c in summary[key][mode])
+                print(f"claims, {law} ({mode}): {held} of {len(summary[key][mode])} hold")
+        print("  literal law    remedied law   claim (zoh)")
+        for c, r in zip(summary["claims"]["zoh"], summary["claims_remedied"]["zoh"], strict=True):
+            v = ["holds        " if x["holds"] else "does not hold" for x in (c, r)]
+            print(f"  {v[0]}  {v[1]}  {c['claim']}")
         print(f"report: {(out / 'report.html').resolve()}")
         print(f"numbers: {(out / 'summary.json').resolve()}")
     return EXIT_OK
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose every option with a default says it in ``--help``.
+
+    Subcommands' parsers are of this class too: ``add_subparsers`` uses the parent's class.
+    """
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        shown = not any(action.default is v for v in (None, False, argparse.SUPPRESS))
+        if shown and action.help != argparse.SUPPRESS and "default" not in (action.help or ""):
+            shown_help = f"{action.help} (default: %(default)s)" if action.help else None
+            action.help = shown_help or "default: %(default)s"
+        return action
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -239,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--format",
         choices=("csv", "netcdf", "mat"),
         default="csv",
-        help="time-series file format (default csv)",
+        help="time-series file format",
     )
     r.add_argument("--no-plots", action="store_true", help="do not write figures")
     r.add_argument("--quiet", action="store_true", help="print nothing on success")
@@ -247,6 +319,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
+
+    k = sub.add_parser("keys", help="list every key a scenario accepts: value, unit, range")
+    k.add_argument(
+        "scenario", nargs="?", help="built-in id or scenario file (default: every key's default)"
+    )
+    k.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a parameter")
+    k.set_defaults(func=cmd_keys)
 
     v = sub.add_parser("validate", help="check a scenario file")
     v.add_argument("file", help="scenario file (or built-in id)")

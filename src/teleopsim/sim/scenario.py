@@ -204,6 +204,9 @@ class MetricsSettings:
 
     settling_band: float = 0.01
     late_window: float | None = None
+    #: whether ``late_window`` was filled in by default (then it follows ``t_end``, and
+    #: :meth:`Scenario.to_dict` leaves it out)
+    _late_default: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -231,8 +234,6 @@ class Scenario:
     slave: ArmSpec = field(default_factory=ArmSpec)
     payload: tuple[Payload, ...] = ()
     metrics: MetricsSettings = field(default_factory=MetricsSettings)
-    #: whether ``metrics.late_window`` was left to its default (then not written out)
-    _late_default: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         check_name("id", self.id)  # also a directory name: runs/<id>/
@@ -242,8 +243,8 @@ class Scenario:
             resolved = dataclasses.replace(
                 self.metrics, late_window=min(DEFAULT_LATE_WINDOW, t_end)
             )
+            object.__setattr__(resolved, "_late_default", True)
             object.__setattr__(self, "metrics", resolved)
-            object.__setattr__(self, "_late_default", True)
         elif lw > t_end:
             raise ParameterError(
                 "metrics.late_window",
@@ -287,9 +288,8 @@ class Scenario:
             "slave": _arm_to_dict(self.slave),
             "payload": [p.to_dict() for p in self.payload],
             "metrics": {
-                k: v
-                for k, v in dataclasses.asdict(self.metrics).items()
-                if not (k == "late_window" and self._late_default)
+                "settling_band": self.metrics.settling_band,
+                **({} if self.metrics._late_default else {"late_window": self.metrics.late_window}),
             },
         }
 
