@@ -657,7 +657,9 @@ def test_keys_lists_every_key_with_its_value(capsys, sets):
     sc = load_scenario("paper-anftsmc-v1", overrides)
     assert _flat_keys(sc.to_dict()) <= set(rows)
     extra = set(rows) - _flat_keys(sc.to_dict())
-    assert extra <= {"master.model.preset", "slave.model.preset", "channel.delay.file"}
+    # a late window equal to its default, min(5 s, t_end), is left out of to_dict
+    optional = {"master.model.preset", "slave.model.preset", "channel.delay.file"}
+    assert extra <= optional | {"metrics.late_window"}
     # the value column holds the scenario's value, the unit and range are there
     assert rows["simulation.t_end"].split()[1:4] == ["20.0", "s", ">"]
     assert "s-1" in rows["simulation.max_joint_speed"]

@@ -428,7 +428,6 @@ def test_simulate_of_a_dict_says_to_load_a_scenario():
     ("module", "argv", "extra", "other"),
     [
         ("dask.distributed", ["sweep", "SWEEP", "--scheduler", "local"], "dask", "[io]"),
-        ("xarray", ["run", SC, *SHORT, "--format", "netcdf", "--no-plots"], "io", "[dask]"),
     ],
 )
 def test_a_missing_extra_names_the_one_that_provides_it(

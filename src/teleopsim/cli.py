@@ -45,13 +45,6 @@ EXTRAS = {
 }
 
 
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line (``--help`` still shows the usage)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_INPUT, f"error: {self.prog}: {message}\n")
-
-
 def output_dir(path: str | Path, field: str = "--out", create: bool = True) -> Path:
     """Check that files can be written to the output directory ``path``, before any work.
 
@@ -278,7 +271,11 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose every option with a default says it in ``--help``.
 
     Subcommands' parsers are of this class too: ``add_subparsers`` uses the parent's class.
+    Its errors are one line and exit code 2 (``--help`` still shows the usage).
     """
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"error: {self.prog}: {message}\n")
 
     def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
         action = super().add_argument(*args, **kwargs)

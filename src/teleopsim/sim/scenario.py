@@ -17,8 +17,9 @@ A scenario file is a TOML document (see ``src/teleopsim/scenarios/`` for the bui
 
 Every key has a default, so a file states only what differs. Unknown keys, wrong types and
 invalid values raise :class:`~teleopsim._errors.ParameterError` naming the dotted key.
-:meth:`Scenario.to_toml` writes every parameter out (except a ``metrics.late_window`` left to
-its default, which follows ``t_end``), so a saved scenario repeats its run exactly.
+:meth:`Scenario.to_toml` writes every parameter out (except a ``metrics.late_window`` equal to
+its default, ``min(5 s, t_end)``, which then follows ``t_end``), so a saved scenario repeats its
+run exactly.
 
 The ``id`` is a plain name (letters, digits, ``.``, ``_``, ``-``): it names the default output
 folder ``runs/<id>/``. ``simulation.log_every`` is at most the run's number of control periods
@@ -204,9 +205,6 @@ class MetricsSettings:
 
     settling_band: float = 0.01
     late_window: float | None = None
-    #: whether ``late_window`` was filled in by default (then it follows ``t_end``, and
-    #: :meth:`Scenario.to_dict` leaves it out)
-    _late_default: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -243,7 +241,6 @@ class Scenario:
             resolved = dataclasses.replace(
                 self.metrics, late_window=min(DEFAULT_LATE_WINDOW, t_end)
             )
-            object.__setattr__(resolved, "_late_default", True)
             object.__setattr__(self, "metrics", resolved)
         elif lw > t_end:
             raise ParameterError(
@@ -289,9 +286,14 @@ class Scenario:
             "payload": [p.to_dict() for p in self.payload],
             "metrics": {
                 "settling_band": self.metrics.settling_band,
-                **({} if self.metrics._late_default else {"late_window": self.metrics.late_window}),
+                **({} if self._late_default() else {"late_window": self.metrics.late_window}),
             },
         }
+
+    def _late_default(self) -> bool:
+        """Whether the late window is the default one (left out of :meth:`to_dict`, so that
+        it follows ``t_end`` when the scenario is changed)."""
+        return self.metrics.late_window == min(DEFAULT_LATE_WINDOW, self.simulation.t_end)
 
     def to_toml(self) -> str:
         """The scenario as a TOML document with every parameter written out."""
