@@ -8,8 +8,8 @@
     teleopsim sweeps | sweep FILE | sweep-report DIR | tune SCENARIO   (teleopsim.sweeps.cli)
 
 Exit codes: 0 success, 2 invalid input (one line naming the field, the requirement and the
-value), 3 a run that diverged (its partial results are still written), 1 anything else.
-``--debug`` shows the traceback.
+value; also a malformed command line), 3 a run that diverged (its partial results are still
+written), 1 anything else. ``--debug`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ import argparse
 import dataclasses
 import gc
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from teleopsim._errors import ParameterError
 
@@ -29,6 +30,67 @@ EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_INPUT = 2
 EXIT_DIVERGED = 3
+
+#: The extra (``pip install 'teleopsim[EXTRA]'``) that provides each optional top-level module.
+EXTRAS = {
+    "pandas": "io",
+    "xarray": "io",
+    "h5netcdf": "io",
+    "h5py": "io",
+    "pyarrow": "parquet",
+    "dask": "dask",
+    "distributed": "dask",
+    "pinocchio": "urdf",
+    "playwright": "report",
+}
+
+
+def output_dir(path: str | Path, field: str = "--out", create: bool = True) -> Path:
+    """Check that files can be written to the output directory ``path``, before any work.
+
+    Parameters
+    ----------
+    path : str or Path
+        The directory.
+    field : str
+        The option named in the error.
+    create : bool
+        Create ``path`` (and its parents); with ``False``, a missing ``path`` is checked by
+        its nearest existing parent, which must be a writable directory.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``field`` if ``path`` (or the parent checked) is a file, cannot be created, or
+        is not writable.
+    """
+    out = Path(path)
+    probe = out
+    while not create and not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        what = "an existing file" if probe == out else f"inside the file {probe}"
+        raise ParameterError(field, f"must be a directory, not {what}", str(out))
+    try:
+        if create:
+            out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=probe):
+            pass  # a write test: permissions, a read-only file system
+    except OSError as err:
+        why = err.strerror or type(err).__name__
+        raise ParameterError(
+            field, f"must be a directory it can write to ({why})", str(out)
+        ) from None
+    return out
+
+
+def _missing_extra(err: ImportError) -> str:
+    """The line for a missing optional dependency, naming the one extra that provides it."""
+    text = str(err)
+    extra = EXTRAS.get((err.name or "").split(".")[0])
+    if extra is None or "pip install" in text:
+        return f"error: {text}"
+    return f"error: {text}; it comes with an extra: pip install 'teleopsim[{extra}]'"
 
 
 def _parse_sets(items: Sequence[str] | None) -> dict[str, Any]:
@@ -90,16 +152,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Run one scenario and write its results."""
     from teleopsim.io import write_json
     from teleopsim.sim.scenario import load_scenario
-    from teleopsim.sim.simulate import simulate
+    from teleopsim.sim.simulate import check_run_memory, simulate
 
     overrides = _parse_sets(args.set)
     sc = _with_provenance(load_scenario(args.scenario, overrides), overrides)
+    check_run_memory(sc)
     if args.format == "netcdf":  # before the run, not after it
         from teleopsim.io import check_option_extra
 
         check_option_extra("xarray", "--format", args.format)
-    out = Path(args.out) if args.out else Path("runs") / sc.id
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out if args.out else Path("runs") / sc.id)  # sc.id is a plain name
     t0 = time.perf_counter()
     res = simulate(sc)
     if getattr(args, "console", False):
@@ -170,8 +232,10 @@ def cmd_keys(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check a scenario file without running it."""
     from teleopsim.sim.scenario import load_scenario
+    from teleopsim.sim.simulate import check_run_memory
 
     sc = load_scenario(args.file, _parse_sets(args.set))
+    check_run_memory(sc)
     print(f"{args.file}: valid scenario {sc.id!r} ({sc.simulation.n_control} control periods)")
     return EXIT_OK
 
@@ -180,7 +244,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """Reproduce the paper: runs, claims, baselines, study, HTML report."""
     from teleopsim.reproduce.run import reproduce
 
-    out = Path(args.out)
+    out = output_dir(args.out)
     t0 = time.perf_counter()
 
     def progress(msg: str) -> None:
@@ -207,7 +271,11 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose every option with a default says it in ``--help``.
 
     Subcommands' parsers are of this class too: ``add_subparsers`` uses the parent's class.
+    Its errors are one line and exit code 2 (``--help`` still shows the usage).
     """
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_INPUT, f"error: {self.prog}: {message}\n")
 
     def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
         action = super().add_argument(*args, **kwargs)
@@ -293,10 +361,7 @@ def main(argv: Sequence[str] | None = None, *, console: bool = False) -> int:
     except ImportError as err:
         if args.debug:
             raise
-        print(
-            f"error: {err}; install the extra that provides it (pip install 'teleopsim[io]')",
-            file=sys.stderr,
-        )
+        print(_missing_extra(err), file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

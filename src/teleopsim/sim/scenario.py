@@ -17,13 +17,20 @@ A scenario file is a TOML document (see ``src/teleopsim/scenarios/`` for the bui
 
 Every key has a default, so a file states only what differs. Unknown keys, wrong types and
 invalid values raise :class:`~teleopsim._errors.ParameterError` naming the dotted key.
-:meth:`Scenario.to_toml` writes every parameter out, so a saved scenario repeats its run
-exactly.
+:meth:`Scenario.to_toml` writes every parameter out (except a ``metrics.late_window`` equal to
+its default, ``min(5 s, t_end)``, which then follows ``t_end``), so a saved scenario repeats its
+run exactly.
+
+The ``id`` is a plain name (letters, digits, ``.``, ``_``, ``-``): it names the default output
+folder ``runs/<id>/``. ``simulation.log_every`` is at most the run's number of control periods
+and ``metrics.late_window`` at most ``t_end``. How much memory a run needs is checked by
+:func:`teleopsim.sim.simulate.check_run_memory`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
@@ -34,6 +41,7 @@ from typing import Any
 from teleopsim._errors import (
     ParameterError,
     check_choice,
+    check_name,
     check_positive,
     check_vector,
 )
@@ -59,6 +67,7 @@ __all__ = [
     "builtin_scenarios",
     "load_scenario",
     "parse_value",
+    "read_toml",
 ]
 
 CONTROLLER_MODES = ("zoh", "continuous")
@@ -82,7 +91,8 @@ class SimulationSettings:
     controller_mode : str
         ``"zoh"``: sampled, held at ``Tc``; ``"continuous"``: evaluated at every stage.
     log_every : int
-        Keep one logged control sample in ``log_every`` (decimation).
+        Keep one logged control sample in ``log_every`` (decimation); at most the number of
+        control periods in the horizon.
     max_joint_speed : float
         A run whose joint speed exceeds this (rad/s) stops as diverged.
     """
@@ -111,12 +121,25 @@ class SimulationSettings:
             self, "max_joint_speed", check_positive("max_joint_speed", self.max_joint_speed)
         )
         n = self.t_end / tc
+        if not math.isfinite(n):
+            raise ParameterError(
+                "control_period",
+                f"must leave a finite number of periods in t_end = {self.t_end:g} s",
+                tc,
+            )
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             raise ParameterError(
                 "t_end", f"must be a whole number of control periods ({tc:g} s)", self.t_end
             )
         if round(n) < 1:
             raise ParameterError("t_end", "must span at least one control period", self.t_end)
+        if self.log_every > round(n):
+            raise ParameterError(
+                "log_every",
+                f"must be <= the {round(n)} control periods of the run (t_end / control_period): "
+                "a longer decimation logs only the initial sample",
+                self.log_every,
+            )
 
     @property
     def n_control(self) -> int:
@@ -174,18 +197,26 @@ class MetricsSettings:
     ----------
     settling_band : float
         Band of the settling time (rad).
-    late_window : float
-        Length of the final window for "late" metrics and drift rates (s).
+    late_window : float, optional
+        Length of the final window for "late" metrics and drift rates (s); at most the run's
+        ``t_end``. Not given: :data:`DEFAULT_LATE_WINDOW`, or the whole run if it is shorter
+        (a :class:`Scenario` fills it in).
     """
 
     settling_band: float = 0.01
-    late_window: float = 5.0
+    late_window: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(
             self, "settling_band", check_positive("settling_band", self.settling_band)
         )
-        object.__setattr__(self, "late_window", check_positive("late_window", self.late_window))
+        if self.late_window is not None:
+            lw = check_positive("late_window", self.late_window)
+            object.__setattr__(self, "late_window", lw)
+
+
+#: The late window (s) of a scenario that does not give ``metrics.late_window``.
+DEFAULT_LATE_WINDOW = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -203,8 +234,21 @@ class Scenario:
     metrics: MetricsSettings = field(default_factory=MetricsSettings)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.id, str) or not self.id:
-            raise ParameterError("id", "must be a non-empty string", self.id)
+        check_name("id", self.id)  # also a directory name: runs/<id>/
+        t_end = self.simulation.t_end
+        lw = self.metrics.late_window
+        if lw is None:
+            resolved = dataclasses.replace(
+                self.metrics, late_window=min(DEFAULT_LATE_WINDOW, t_end)
+            )
+            object.__setattr__(self, "metrics", resolved)
+        elif lw > t_end:
+            raise ParameterError(
+                "metrics.late_window",
+                f"must be <= simulation.t_end = {t_end:g} s (it is the end of the run; leave it "
+                f"out for min({DEFAULT_LATE_WINDOW:g} s, t_end))",
+                lw,
+            )
         if type(self.master.model) is not type(self.slave.model):
             raise ParameterError(
                 "slave.model.kind",
@@ -240,8 +284,16 @@ class Scenario:
             "master": _arm_to_dict(self.master),
             "slave": _arm_to_dict(self.slave),
             "payload": [p.to_dict() for p in self.payload],
-            "metrics": dataclasses.asdict(self.metrics),
+            "metrics": {
+                "settling_band": self.metrics.settling_band,
+                **({} if self._late_default() else {"late_window": self.metrics.late_window}),
+            },
         }
+
+    def _late_default(self) -> bool:
+        """Whether the late window is the default one (left out of :meth:`to_dict`, so that
+        it follows ``t_end`` when the scenario is changed)."""
+        return self.metrics.late_window == min(DEFAULT_LATE_WINDOW, self.simulation.t_end)
 
     def to_toml(self) -> str:
         """The scenario as a TOML document with every parameter written out."""
@@ -344,8 +396,6 @@ def _build_delay(table: Any, where: str, base_dir: Path | None) -> DelayProfile:
             if err.field == "delay":  # the profile's own order check names the whole profile
                 raise ParameterError(where, err.requirement, err.value) from None
             raise _fail_prefix(where, err) from None
-        except ValueError as err:
-            raise ParameterError(f"{where}.file", f"must hold numbers ({err})", str(path)) from None
     try:
         return _build_kind(DELAYS, table, where, ExponentialDelay.kind)
     except ParameterError as err:
@@ -449,7 +499,7 @@ def scenario_from_dict(data: Mapping[str, Any], base_dir: Path | None = None) ->
     except ParameterError as err:
         raise _fail_prefix("trajectory", err) from None
     return Scenario(
-        id=str(data.get("id", "custom")),
+        id=data.get("id", "custom"),
         description=str(data.get("description", "")),
         simulation=sim,
         trajectory=traj,
@@ -471,6 +521,8 @@ def parse_value(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except (RecursionError, MemoryError):
+        raise ParameterError("--set", "must not nest arrays or tables this deeply", text) from None
 
 
 def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
@@ -526,12 +578,34 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse the TOML file ``path``; any reason it cannot be read is a :class:`ParameterError`.
+
+    Raises
+    ------
+    ParameterError
+        Naming the path, for a file that cannot be read, is not UTF-8 text (a binary file),
+        is not valid TOML or nests arrays or tables too deeply to parse.
+    """
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as err:
         raise ParameterError(str(path), "must be a valid TOML file", str(err)) from None
+    except UnicodeDecodeError as err:
+        raise ParameterError(
+            str(path),
+            "must be a UTF-8 text (TOML) file",
+            f"byte {err.object[err.start]:#04x} at {err.start}",
+        ) from None
+    except (RecursionError, MemoryError):
+        raise ParameterError(
+            str(path), "must not nest arrays or tables this deeply", "(not shown)"
+        ) from None
+    except OSError as err:
+        raise ParameterError(
+            str(path), f"must be a readable file ({err.strerror})", str(path)
+        ) from None
 
 
 def load_scenario(
@@ -564,11 +638,18 @@ def load_scenario(
     if text in builtin_scenarios() and not path.is_file():
         ref = resources.files("teleopsim") / "scenarios" / f"{text}.toml"
         with resources.as_file(ref) as p:
-            data = _read_toml(Path(p))
+            data = read_toml(Path(p))
         base_dir: Path | None = None
     elif path.is_file():
-        data = _read_toml(path)
+        data = read_toml(path)
         base_dir = path.parent
+        if not data:
+            raise ParameterError(
+                text,
+                "must hold a scenario, but the file sets nothing; name a built-in id instead "
+                "(teleopsim scenarios lists them, e.g. paper-anftsmc-v1) or write its keys",
+                "an empty file",
+            )
     else:
         raise ParameterError(
             "scenario",
@@ -576,6 +657,11 @@ def load_scenario(
             text,
         )
     merged = {**(overrides or {}), **kw}
-    if merged:
-        data = apply_overrides(data, merged)
-    return scenario_from_dict(data, base_dir)
+    try:
+        if merged:
+            data = apply_overrides(data, merged)
+        return scenario_from_dict(data, base_dir)
+    except RecursionError:
+        raise ParameterError(
+            text, "must not nest tables or arrays this deeply", "(not shown)"
+        ) from None

@@ -54,6 +54,7 @@ def _summary_line(s: Any) -> str:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run (or resume) a sweep."""
+    from teleopsim.cli import output_dir
     from teleopsim.sweeps.runner import SweepInterrupted, parse_run_selection, run_sweep
     from teleopsim.sweeps.spec import load_sweep
 
@@ -67,7 +68,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from teleopsim.io import check_option_extra
 
         check_option_extra("xarray", "--timeseries", args.timeseries)
-    out = Path(args.out) if args.out else Path("runs") / "sweeps" / spec.id
+    out = output_dir(args.out if args.out else Path("runs") / "sweeps" / spec.id)  # a plain id
     if not args.quiet:
         print(spec.describe().splitlines()[0] + f" -> {out}/", flush=True)
     _sigterm_as_interrupt()
@@ -116,9 +117,12 @@ def cmd_sweeps(args: argparse.Namespace) -> int:
 
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     """Draw a sweep's report."""
+    from teleopsim.cli import output_dir
     from teleopsim.sweeps.report import write_report
 
-    path = write_report(args.dir, args.out, kind=args.kind)
+    path = write_report(
+        args.dir, None if args.out is None else output_dir(args.out), kind=args.kind
+    )
     if not args.quiet:
         print(f"report: {path.resolve()}")
     return EXIT_OK
@@ -127,11 +131,13 @@ def cmd_sweep_report(args: argparse.Namespace) -> int:
 def cmd_tune(args: argparse.Namespace) -> int:
     """Tune parameters of a scenario, or (``--score``) score its own values on the batch."""
     from teleopsim._errors import ParameterError
-    from teleopsim.cli import _parse_sets
+    from teleopsim.cli import _parse_sets, output_dir
     from teleopsim.sim.scenario import load_scenario
+    from teleopsim.sim.simulate import check_run_memory
     from teleopsim.sweeps.tune import Objective, parse_params, score, tune
 
     sc = load_scenario(args.scenario, _parse_sets(args.set))
+    check_run_memory(sc)
     obj = Objective(args.objective)
     batch = {"sweep": args.sweep, "runs": args.runs, "aggregate": args.aggregate}
     run_on = {"workers": args.workers, "scheduler": args.scheduler, "executor": args.executor}
@@ -148,7 +154,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if not args.params:
         raise ParameterError("--params", "must name what to tune (or give --score)", None)
     params = parse_params(args.params, args.bounds, sc.to_dict(), args.arm)
-    out = Path(args.out) if args.out else Path("runs") / "tune" / sc.id
+    out = Path(args.out) if args.out else Path("runs") / "tune" / sc.id  # sc.id: a plain name
+    output_dir(out, create=False)  # tune() creates it once the bounds are checked
     if not args.quiet:
         names = ", ".join(f"{p.name} in [{p.low:g}, {p.high:g}]" for p in params)
         print(f"tune {sc.id}: {names}; minimise {args.aggregate} of {obj.text}", flush=True)
