@@ -1,4 +1,4 @@
-"""Time-varying communication delay profiles ``T(t)`` (SPEC 4).
+"""Time-varying communication delay profiles ``T(t)`` (docs/model.md §4).
 
 Each profile is a frozen dataclass validated on construction. A profile must satisfy
 ``T(t) >= 0`` and ``T'(t) < 1`` for all ``t >= 0``: otherwise a later sample would arrive before

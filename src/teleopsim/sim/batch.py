@@ -181,7 +181,7 @@ class BatchResult:
     metric_names : list of str
         Columns of :attr:`metrics` (``"slave.late_rms"``, ``"mismatch.settling_time"``, ...).
     metrics : ndarray, shape (N, len(metric_names))
-        SPEC 8 metrics of every run (NaN where undefined, e.g. never settled).
+        metrics (docs/model.md §8) of every run (NaN where undefined, e.g. never settled).
     status : ndarray of str, shape (N,)
         ``"ok"`` or ``"diverged"``.
     t_fail : ndarray, shape (N,)

@@ -158,7 +158,10 @@ KEY_TABLE: dict[type, dict[str, tuple[str, str]]] = {
         "mass": ("kg", "finite; the tip mass stays > 0 after each change"),
         "time": ("s", ">= 0"),
     },
-    MetricsSettings: {"settling_band": ("rad", "> 0"), "late_window": ("s", "> 0")},
+    MetricsSettings: {
+        "settling_band": ("rad", "> 0"),
+        "late_window": ("s", "> 0, <= t_end; default min(5 s, t_end)"),
+    },
 }
 
 #: Keys the loader reads itself rather than from a dataclass field.

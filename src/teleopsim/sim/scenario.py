@@ -154,7 +154,7 @@ class SimulationSettings:
 
 @dataclass(frozen=True, kw_only=True)
 class ChannelSpec:
-    """The communication channel: delay profile and what the slave tracks (SPEC 4).
+    """The communication channel: delay profile and what the slave tracks (docs/model.md §4).
 
     Parameters
     ----------
@@ -191,7 +191,7 @@ class ArmSpec:
 
 @dataclass(frozen=True, kw_only=True)
 class MetricsSettings:
-    """Settings of the metrics of SPEC 8.
+    """Settings of the metrics of docs/model.md §8.
 
     Parameters
     ----------

@@ -127,7 +127,7 @@ def check_run_memory(scenario: Scenario, copies: int = 1) -> None:
 
 
 def kink_times(scenario: Scenario) -> np.ndarray:
-    """Times inside ``(0, t_end)`` where some input of the loop has a kink (SPEC 4).
+    """Times inside ``(0, t_end)`` where some input of the loop has a kink (docs/model.md §4).
 
     The first arrival of the master's first sample at the slave, payload steps (and, for a
     master payload, the arrival of that instant at the slave), and the knots of a

@@ -3,8 +3,8 @@
 Kept small and import-light: it is what process-pool and Dask workers import. Each chunk is
 built into scenarios (an invalid draw becomes a record with status ``"invalid"``), grouped by
 structure and run by :func:`teleopsim.sim.batch.simulate_batch` with ``threads`` threads, so a
-run's metrics are the compiled SPEC 8 metrics whatever the executor and the chunking: results
-depend only on the run, never on which worker ran it or with which neighbours.
+run's metrics are the compiled metrics (docs/model.md §8) whatever the executor and the
+chunking: results depend only on the run, never on which worker ran it or with which neighbours.
 """
 
 from __future__ import annotations
