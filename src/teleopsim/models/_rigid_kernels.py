@@ -254,33 +254,8 @@ def _body_inertias(inert: np.ndarray, ws: np.ndarray, wm: np.ndarray) -> None:
     """
     n = inert.shape[0]
     for i in range(n):
-        m = inert[i, 0]
-        r00, r01, r02 = ws[i, 0], ws[i, 1], ws[i, 2]
-        r10, r11, r12 = ws[i, 3], ws[i, 4], ws[i, 5]
-        r20, r21, r22 = ws[i, 6], ws[i, 7], ws[i, 8]
-        lx, ly, lz = inert[i, 1], inert[i, 2], inert[i, 3]
-        cx = ws[i, 9] + r00 * lx + r01 * ly + r02 * lz
-        cy = ws[i, 10] + r10 * lx + r11 * ly + r12 * lz
-        cz = ws[i, 11] + r20 * lx + r21 * ly + r22 * lz
+        m, cx, cy, cz, w00, w01, w02, w11, w12, w22 = _link_com_inertia(inert, ws, i)
         ws[i, _CW], ws[i, _CW + 1], ws[i, _CW + 2] = cx, cy, cz
-        i00, i11, i22 = inert[i, 4], inert[i, 5], inert[i, 6]
-        i01, i02, i12 = inert[i, 7], inert[i, 8], inert[i, 9]
-        # B = R Ic (local), then Ic_world = B R'
-        b00 = r00 * i00 + r01 * i01 + r02 * i02
-        b01 = r00 * i01 + r01 * i11 + r02 * i12
-        b02 = r00 * i02 + r01 * i12 + r02 * i22
-        b10 = r10 * i00 + r11 * i01 + r12 * i02
-        b11 = r10 * i01 + r11 * i11 + r12 * i12
-        b12 = r10 * i02 + r11 * i12 + r12 * i22
-        b20 = r20 * i00 + r21 * i01 + r22 * i02
-        b21 = r20 * i01 + r21 * i11 + r22 * i12
-        b22 = r20 * i02 + r21 * i12 + r22 * i22
-        w00 = b00 * r00 + b01 * r01 + b02 * r02
-        w01 = b00 * r10 + b01 * r11 + b02 * r12
-        w02 = b00 * r20 + b01 * r21 + b02 * r22
-        w11 = b10 * r10 + b11 * r11 + b12 * r12
-        w12 = b10 * r20 + b11 * r21 + b12 * r22
-        w22 = b20 * r20 + b21 * r21 + b22 * r22
         I = wm[i, 0]
         mx, my, mz = m * cx, m * cy, m * cz
         # top-left: Ic + m (|c|^2 1 - c c')
