@@ -667,10 +667,11 @@ def plot_errors(
                     a.set_yscale("log")
                     _log_limits(a, band)
             if log:
-                axes[j, 0].set_ylabel(f"$|e_{k}|$ (rad)")
+                # e_{1,k}: joint k's position error, as in the phase plots (e_2 is the velocity's)
+                axes[j, 0].set_ylabel(f"$|e_{{1,{k}}}|$ (rad)")
                 axes[j, 1].set_ylabel(f"$|q_{{m{k}}} - q_{{s{k}}}|$ (rad)")
             else:
-                axes[j, 0].set_ylabel(f"$e_{k}$ (rad)")
+                axes[j, 0].set_ylabel(f"$e_{{1,{k}}}$ (rad)")
                 axes[j, 1].set_ylabel(f"$q_{{m{k}}} - q_{{s{k}}}$ (rad)")
         axes[0, 0].set_title("tracking error against own reference")
         axes[0, 1].set_title("master-slave mismatch")
