@@ -197,11 +197,12 @@ def test_desired_reference_mode_delays_the_trajectory():
 # --- the slave's reference against the master's exact motion under the held control ---------
 
 
-def _paper_arm_accel(q, dq, u, t, m1=4.0, m2=0.5, l1=0.5, l2=0.5, g=9.81):
-    """The paper's two-link arm with the scenario's true masses m (1 + 0.1 sin t) and the
-    disturbance sin t, written out from docs/model.md section 2 (independent of the kernels)."""
+def _paper_arm_accel(q, dq, u, t, m1=4.0, m2=0.5, l1=0.5, l2=0.5, g=9.81, payload=0.0):
+    """The paper's two-link arm with the scenario's true masses m (1 + 0.1 sin t), a payload
+    on the tip mass and the disturbance sin t, written out from docs/model.md section 2
+    (independent of the kernels)."""
     d = 1.0 + 0.1 * np.sin(t)
-    m1, m2 = m1 * d, m2 * d
+    m1, m2 = m1 * d, m2 * d + payload
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     m12 = m2 * l2**2 + m2 * l1 * l2 * c2
     M = np.array([[(m1 + m2) * l1**2 + m2 * l2**2 + 2 * m2 * l1 * l2 * c2, m12], [m12, m2 * l2**2]])
@@ -270,6 +271,47 @@ def test_delayed_reference_matches_master_motion_under_held_control():
     assert worst_dq <= 1e-9, worst_dq
     # the left limits differ from the right ones at control instants (the test has teeth)
     assert np.abs(hddq[1, 1:] - hddq[0, 1:]).max() > 1.0
+
+
+def test_a_master_payload_step_between_control_instants_is_a_one_sided_jump():
+    # A payload picked up by the master at 1.2345 s (inside a control period; the step is
+    # split there) makes q'' jump at that node under an unchanged control: the piece that
+    # ends there must use the acceleration without the payload. Zero delay, so the slave's
+    # reference is the interpolant itself; reference as in the test above.
+    from scipy.integrate import solve_ivp
+
+    tp, mp = 1.2345, 0.3
+    over = {
+        "simulation.t_end": 2.0,
+        "payload.0.arm": "master",
+        "payload.0.time": tp,
+        "payload.0.mass": mp,
+        "channel.delay.kind": "constant",
+        "channel.delay.value": 0.0,
+    }
+    _args, bufs = _run_with_history("paper-nftsmc-v1", over)
+    nh = int(np.argmax(bufs["ht"])) + 1
+    ht, hq, hdq, hddq = bufs["ht"][:nh], bufs["hq"][:nh], bufs["hdq"][:nh], bufs["hddq"][:, :nh]
+    node = int(np.flatnonzero(ht == tp)[0])  # the split node
+    assert abs(tp / 1e-3 - round(tp / 1e-3)) > 0.1  # not a control instant
+    assert np.abs(hddq[1, node] - hddq[0, node]).max() > 0.1  # the payload's jump
+    ch = IdealChannel(ConstantDelay(value=0.0), ht, hq, hdq, hddq[0], hddq[1])
+    worst_q = worst_dq = 0.0
+    for tau in np.linspace(tp - 2e-3, tp + 2e-3, 41):
+        k = int(np.searchsorted(ht, tau, side="right")) - 1
+        u = bufs["log_u"][0][int(np.floor(ht[k] / 1e-3 + 1e-9))]
+        pay = mp if ht[k] >= tp else 0.0  # what holds over the interval
+
+        def rhs(s, y, u=u, pay=pay):
+            return np.concatenate([y[2:], _paper_arm_accel(y[:2], y[2:], u, s, payload=pay)])
+
+        y0 = np.concatenate([hq[k], hdq[k]])
+        exact = solve_ivp(rhs, (ht[k], tau), y0, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+        q, dq, _ = ch.reference(tau)
+        worst_q = max(worst_q, float(np.abs(q - exact[:2]).max()))
+        worst_dq = max(worst_dq, float(np.abs(dq - exact[2:]).max()))
+    assert worst_q <= 1e-12, worst_q  # measured 4e-15
+    assert worst_dq <= 1e-9, worst_dq  # measured 9e-12
 
 
 def test_one_sided_accelerations_equal_in_continuous_mode():
