@@ -163,7 +163,8 @@ CASES: list[tuple[str, Callable[[Path], list[str]], str]] = [
             ),
             "--dry-run",
         ],
-        "runs: must fit the memory budget",
+        # one axis alone (1e6 values) or the 1e12-run table, depending on the machine's memory
+        ": must fit the memory budget",
     ),
     ("binary-scenario", lambda t: ["run", str(_binary(t))], "must be a UTF-8 text"),
     ("binary-sweep", lambda t: ["sweep", str(_binary(t))], "must be a UTF-8 text"),
@@ -500,3 +501,50 @@ def test_an_edited_sweep_json_is_refused(finished, tmp_path):
     (out / "sweep.json").write_text(json.dumps(doc))
     with pytest.raises(ParameterError, match="does not match its hash"):
         run_sweep(f, out, workers=1, progress=False)
+
+
+def test_a_sweep_whose_runs_in_flight_do_not_fit_is_refused_before_any_run(
+    tmp_path, monkeypatch, capsys
+):
+    # each process holds threads + chunk copies of a run's buffers (simulate_batch keeps the
+    # chunk's trajectories): the sweep checks that count, not one copy per thread, so a
+    # budget the chunks overrun is refused up front instead of every run failing inside
+    monkeypatch.setenv("TELEOPSIM_MEMORY_BUDGET", "20M")
+    text = SWEEP.replace('"simulation.t_end" = 0.05', '"simulation.t_end" = 20.0')
+    out = tmp_path / "out"
+    rc = main(["sweep", _sweep_file(tmp_path, text), "--executor", "batch", "--out", str(out)])
+    assert rc == EXIT_INPUT
+    assert "memory budget" in one_line(capsys.readouterr().err)
+    assert not (out / "runs.jsonl").exists()
+
+
+def test_an_axis_that_sets_the_run_size_is_checked_at_its_ends(tmp_path, capsys):
+    # an axis over t_end: its longest value must fit too, before any run
+    text = SWEEP.replace(
+        'key = "slave.model.m2"\ndist = "uniform"\nlow = -0.1\nhigh = 0.1\nscale = "relative"',
+        'key = "simulation.t_end"\nvalues = [1.0, 1e5]',
+    )
+    out = tmp_path / "out"
+    rc = main(["sweep", _sweep_file(tmp_path, text), "--out", str(out)])
+    assert rc == EXIT_INPUT
+    assert "memory budget" in one_line(capsys.readouterr().err)
+    assert not (out / "runs.jsonl").exists()
+
+
+def test_a_huge_linspace_is_refused_before_its_values_are_made(tmp_path, capsys):
+    # 1e12 values would be 7.28 TiB of floats before any table check
+    text = SWEEP.replace(
+        'dist = "uniform"\nlow = -0.1\nhigh = 0.1\nscale = "relative"',
+        "linspace = [0.4, 0.6, 1000000000000]",
+    )
+    rc = main(["sweep", _sweep_file(tmp_path, text), "--out", str(tmp_path / "out")])
+    assert rc == EXIT_INPUT
+    line = one_line(capsys.readouterr().err)
+    assert "axes[0].linspace[2]" in line and "memory budget" in line
+
+
+def test_a_sweep_without_an_id_names_the_file_name_it_fell_back_to(tmp_path, capsys):
+    path = _sweep_file(tmp_path, SWEEP.replace('id = "tiny-v1"\n', ""), name="my sweep.toml")
+    assert main(["sweep", path, "--out", str(tmp_path / "out")]) == EXIT_INPUT
+    line = one_line(capsys.readouterr().err)
+    assert "taken from the file name 'my sweep'" in line

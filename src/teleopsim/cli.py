@@ -31,18 +31,6 @@ EXIT_ERROR = 1
 EXIT_INPUT = 2
 EXIT_DIVERGED = 3
 
-#: The extra (``pip install 'teleopsim[EXTRA]'``) that provides each optional top-level module.
-EXTRAS = {
-    "pandas": "io",
-    "xarray": "io",
-    "h5netcdf": "io",
-    "h5py": "io",
-    "pyarrow": "parquet",
-    "dask": "dask",
-    "distributed": "dask",
-    "pinocchio": "urdf",
-    "playwright": "report",
-}
 
 
 def output_dir(path: str | Path, field: str = "--out", create: bool = True) -> Path:
@@ -86,6 +74,8 @@ def output_dir(path: str | Path, field: str = "--out", create: bool = True) -> P
 
 def _missing_extra(err: ImportError) -> str:
     """The line for a missing optional dependency, naming the one extra that provides it."""
+    from teleopsim.io import EXTRAS
+
     text = str(err)
     extra = EXTRAS.get((err.name or "").split(".")[0])
     if extra is None or "pip install" in text:

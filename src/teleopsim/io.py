@@ -25,12 +25,23 @@ __all__ = [
     "write_netcdf",
 ]
 
-_EXTRA_OF = {"pandas": "io", "xarray": "io"}  # optional module -> the extra that installs it
+#: The extra (``pip install 'teleopsim[EXTRA]'``) that provides each optional top-level module.
+EXTRAS = {
+    "pandas": "io",
+    "xarray": "io",
+    "h5netcdf": "io",
+    "h5py": "io",
+    "pyarrow": "parquet",
+    "dask": "dask",
+    "distributed": "dask",
+    "pinocchio": "urdf",
+    "playwright": "report",
+}
 
 
 def extra_hint(module: str) -> str:
     """What to install for the optional ``module``, e.g. ``"needs xarray: pip install ..."``."""
-    extra = _EXTRA_OF[module]
+    extra = EXTRAS[module]
     return f"needs {module}, from the {extra!r} extra (pip install 'teleopsim[{extra}]')"
 
 

@@ -94,19 +94,6 @@ def _mcross(v: np.ndarray, m: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _fcross_add(v: np.ndarray, f: np.ndarray, out: np.ndarray) -> None:
-    """Force cross product ``out += v x* f`` (RBDA Eq. 2.32)."""
-    wx, wy, wz, ux, uy, uz = v[0], v[1], v[2], v[3], v[4], v[5]
-    nx, ny, nz, fx, fy, fz = f[0], f[1], f[2], f[3], f[4], f[5]
-    out[0] += wy * nz - wz * ny + uy * fz - uz * fy
-    out[1] += wz * nx - wx * nz + uz * fx - ux * fz
-    out[2] += wx * ny - wy * nx + ux * fy - uy * fx
-    out[3] += wy * fz - wz * fy
-    out[4] += wz * fx - wx * fz
-    out[5] += wx * fy - wy * fx
-
-
-@njit(cache=True, _nrt=False, inline="always")
 def _matvec6(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """``out = A x`` for a 6x6 ``A``."""
     for r in range(6):

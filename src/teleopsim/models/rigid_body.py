@@ -51,7 +51,7 @@ class RobotEntry:
     ee_frame : str
         The URDF link (or Pinocchio frame) used as the end effector.
     description : str
-        One line for ``teleopsim robots``.
+        One line describing the robot (its source and what is locked).
     """
 
     source: str

@@ -70,14 +70,17 @@ _DELTA = "|delta| < 1 (masses stay positive)"
 
 #: Per class of a scenario table: field -> (unit, allowed values). Units in CF/UDUNITS form.
 KEY_TABLE: dict[type, dict[str, tuple[str, str]]] = {
-    Scenario: {"id": ("", "a non-empty string"), "description": ("", "any text")},
+    Scenario: {
+        "id": ("", "a plain name: letters, digits, . _ -, at most 128 characters"),
+        "description": ("", "any text"),
+    },
     SimulationSettings: {
         "t_end": ("s", "> 0, a whole number of control periods"),
         "control_period": ("s", "> 0"),
         "substeps": ("", "an integer >= 1"),
         "integrator": ("", _one_of(tuple(INTEGRATORS))),
         "controller_mode": ("", _one_of(CONTROLLER_MODES)),
-        "log_every": ("", "an integer >= 1"),
+        "log_every": ("", "an integer >= 1, at most the run's control periods"),
         "max_joint_speed": ("rad s-1", "> 0"),
     },
     SinusoidTrajectory: {

@@ -241,21 +241,34 @@ def _chunks(items: Iterable[Any], size: int) -> Iterator[list[Any]]:
         yield chunk
 
 
-def _check_run_memory(spec: SweepSpec, executor: str | Executor, workers: int | None) -> None:
-    """Refuse a sweep whose runs in flight would not fit the memory budget."""
+def _check_run_memory(
+    spec: SweepSpec, executor: str | Executor, workers: int | None, chunk_size: int | None
+) -> None:
+    """Refuse a sweep whose runs in flight would not fit the memory budget.
+
+    Each process runs a chunk at a time through ``simulate_batch``, which holds one workspace
+    per Numba thread and the chunk's trajectories: ``threads + chunk`` copies of a run's
+    buffers per process. Checked on every base and at both ends of every axis (an axis over
+    ``simulation.t_end`` or ``substeps`` sets the size), before anything is written.
+    """
     import numba
 
     from teleopsim.sim.scenario import scenario_from_dict
     from teleopsim.sim.simulate import check_run_memory
+    from teleopsim.sweeps.spec import axis_extreme_scenarios
 
-    # every task's simulate_batch takes one workspace per Numba thread of its process
     threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     if isinstance(executor, Executor):
         procs = 1 if executor.name == "inprocess" else executor.workers
     else:
         procs = 1 if executor == "batch" else (workers or available_cores())
+    chunk = chunk_size or max(DEFAULT_CHUNK, 2 * threads)
+    copies = procs * (threads + chunk)
     for data in spec.bases.values():
-        check_run_memory(scenario_from_dict(data), copies=procs * threads)
+        check_run_memory(scenario_from_dict(data), copies=copies)
+    for ax in spec.axes:
+        for sc in axis_extreme_scenarios(spec, ax):
+            check_run_memory(sc, copies=copies)
 
 
 def run_sweep(
@@ -324,7 +337,7 @@ def run_sweep(
         import xarray  # noqa: F401  (fail before running, not after)
     if chunk_size is not None and (isinstance(chunk_size, bool) or chunk_size < 1):
         raise ParameterError("chunk_size", "must be an integer >= 1", chunk_size)
-    _check_run_memory(spec, executor, workers)
+    _check_run_memory(spec, executor, workers, chunk_size)
     store = SweepStore(out)
     store.lock()
     try:
@@ -352,7 +365,7 @@ def run_sweep(
     )
     own = not isinstance(executor, Executor)
     ex: Executor | None = None
-    if len(done) < spec.n_runs:  # an unreachable scheduler fails here, before anything is written
+    if len(done) < spec.n_runs:  # an unreachable scheduler fails here, before any run
         try:
             ex = (
                 executor

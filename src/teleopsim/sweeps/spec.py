@@ -58,15 +58,18 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from teleopsim._errors import ParameterError, check_name
+
+if TYPE_CHECKING:
+    from teleopsim.sim.scenario import Scenario
 
 __all__ = [
     "BASE_KEY",
@@ -386,6 +389,16 @@ def _parse_space(where: str, raw: Any, geometric: bool) -> list[float]:
         )
     if num > 1 and start == stop:
         raise ParameterError(where, "must have start != stop for more than one value", raw)
+    # every value is at least one run of the table: refuse before making the values
+    from teleopsim.sim.simulate import check_memory
+
+    check_memory(
+        f"{where}[2]",
+        num * RECORD_BYTES,
+        f"the table of at least {num} runs ({RECORD_BYTES // 2**10} KiB each)",
+        "use fewer grid values, or split the sweep into several",
+        num,
+    )
     if geometric:
         if start <= 0 or stop <= 0:
             raise ParameterError(where, "must have start > 0 and stop > 0", raw)
@@ -738,6 +751,15 @@ def _is_key_error(err: ParameterError, key: str) -> bool:
 
 def _check_axis(spec: SweepSpec, ax: Axis) -> None:
     """Build one scenario per extreme of ``ax`` on every base; raise naming the axis' field."""
+    for _scenario in axis_extreme_scenarios(spec, ax):
+        pass
+
+
+def axis_extreme_scenarios(spec: SweepSpec, ax: Axis) -> Iterator[Scenario]:
+    """The scenario at each extreme of ``ax`` on every base (none for the base axis).
+
+    Raises a :class:`ParameterError` naming the axis' field if one is invalid.
+    """
     from teleopsim.sim.scenario import apply_overrides, scenario_from_dict
 
     if ax.key == BASE_KEY:
@@ -749,7 +771,7 @@ def _check_axis(spec: SweepSpec, ax: Axis) -> None:
         for where, raw in ax.extremes():
             value = spec._applied(ax, data, raw, ax.where)
             try:
-                scenario_from_dict(apply_overrides(data, {ax.key: value}))
+                sc = scenario_from_dict(apply_overrides(data, {ax.key: value}))
             except ParameterError as err:
                 if _is_key_error(err, ax.key):
                     raise ParameterError(
@@ -764,6 +786,7 @@ def _check_axis(spec: SweepSpec, ax: Axis) -> None:
                     f"got {err.value!r})",
                     raw,
                 ) from None
+            yield sc
 
 
 def sweep_from_dict(
@@ -797,7 +820,11 @@ def sweep_from_dict(
             raise ParameterError(
                 k, "is not a known key; known keys: " + ", ".join(_TOP_KEYS), data[k]
             )
-    sid = check_name("id", data.get("id", Path(source).stem if source else "sweep"))
+    if "id" in data:
+        sid = check_name("id", data["id"])
+    else:  # the file's name stands in: say so if it is not a plain name
+        stem = Path(source).stem if source else "sweep"
+        sid = check_name(f"id (not given; taken from the file name {stem!r})", stem)
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ParameterError("description", "must be a string", desc)
