@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import time
@@ -78,14 +79,16 @@ def run_memory(scenario: Scenario) -> tuple[int, int]:
     These are the arrays of :func:`_buffers`; the result's own arrays are views of the logs.
     """
     sim = scenario.simulation
-    n = scenario.n_joints
-    nm = len(scenario.master.model.mass_names)
-    n_log = sim.n_control // sim.log_every + 1
-    n_kinks = 1 + 2 * len(scenario.payload) + len(scenario.channel.delay.kinks())
-    n_hist = sim.n_control * sim.substeps + n_kinks + 1
-    logs = 8 * n_log * (2 + 2 * (6 * n + ck.NX + nm + 1))
-    history = 8 * n_hist * (1 + 4 * n)  # t, q, dq and both one-sided accelerations
-    return logs, history
+    n_kinks = 1 + 2 * len(scenario.payload) + len(scenario.channel.delay.kinks())  # at most
+    shapes = _buffer_shapes(
+        scenario.n_joints,
+        sim.n_control // sim.log_every + 1,
+        len(scenario.master.model.mass_names),
+        sim.n_control * sim.substeps + n_kinks + 1,
+    )
+    size = {name: 8 * math.prod(shape) for name, shape in shapes.items()}
+    logs = sum(v for name, v in size.items() if name.startswith("log_"))
+    return logs, sum(size.values()) - logs
 
 
 def check_memory(field: str, need: int, what: str, advice: str, value: Any) -> None:
@@ -201,28 +204,37 @@ def _zeros(shape: int | tuple[int, ...]) -> np.ndarray:
     return a
 
 
-def _buffers(args: dict[str, Any]) -> dict[str, np.ndarray]:
-    n = args["q0"].shape[1]
-    nl = args["n_ctrl"] // args["log_every"] + 1
-    nm = args["mass_pert"].shape[1]
-    nh = args["n_ctrl"] * args["n_sub"] + len(args["splits"]) + 1
+def _buffer_shapes(n: int, nl: int, nm: int, nh: int) -> dict[str, tuple[int, ...]]:
+    """Shapes of a run's log buffers (``log_*``, ``nl`` samples) and channel history (``nh``
+    rows), for ``n`` joints and ``nm`` masses per arm: what :func:`_buffers` allocates and
+    :func:`run_memory` counts."""
     return {
-        "log_t": _zeros(nl),
-        "log_T": _zeros(nl),
-        "log_q": _zeros((2, nl, n)),
-        "log_dq": _zeros((2, nl, n)),
-        "log_qr": _zeros((2, nl, n)),
-        "log_dqr": _zeros((2, nl, n)),
-        "log_u": _zeros((2, nl, n)),
-        "log_s": _zeros((2, nl, n)),
-        "log_xc": _zeros((2, nl, ck.NX)),
-        "log_scale": _zeros((2, nl, nm)),
-        "log_payload": _zeros((2, nl)),
-        "ht": _zeros(nh),
-        "hq": _zeros((nh, n)),
-        "hdq": _zeros((nh, n)),
-        "hddq": _zeros((2, nh, n)),  # q''(t_k+) and q''(t_k-) of each sample
+        "log_t": (nl,),
+        "log_T": (nl,),
+        "log_q": (2, nl, n),
+        "log_dq": (2, nl, n),
+        "log_qr": (2, nl, n),
+        "log_dqr": (2, nl, n),
+        "log_u": (2, nl, n),
+        "log_s": (2, nl, n),
+        "log_xc": (2, nl, ck.NX),
+        "log_scale": (2, nl, nm),
+        "log_payload": (2, nl),
+        "ht": (nh,),
+        "hq": (nh, n),
+        "hdq": (nh, n),
+        "hddq": (2, nh, n),  # q''(t_k+) and q''(t_k-) of each sample
     }
+
+
+def _buffers(args: dict[str, Any]) -> dict[str, np.ndarray]:
+    shapes = _buffer_shapes(
+        args["q0"].shape[1],
+        args["n_ctrl"] // args["log_every"] + 1,
+        args["mass_pert"].shape[1],
+        args["n_ctrl"] * args["n_sub"] + len(args["splits"]) + 1,
+    )
+    return {name: _zeros(shape) for name, shape in shapes.items()}
 
 
 def simulate(scenario: Scenario, *, raise_on_failure: bool = False) -> SimulationResult:
